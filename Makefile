@@ -1,0 +1,57 @@
+# gfpas — `make help` lists the targets. Every target that needs the venv creates it first.
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+# The CPU wheel that lies on these machines' disk; an unpinned torch pulls a CUDA build of GBs.
+TORCH_VERSION := 2.13.0
+PRESET ?= quick
+export SDL_VIDEODRIVER ?= offscreen
+
+.DEFAULT_GOAL := help
+.PHONY: help install run test test-slow test-all lint format ui bench metrics-doc clean
+
+help: ## Show this list of targets
+	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | \
+		awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-12s\033[0m %s\n", $$1, $$2}'
+
+$(VENV)/.installed: pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet torch==$(TORCH_VERSION)
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $@
+
+install: $(VENV)/.installed ## Create .venv with torch (CPU) and gfpas + dev tools
+
+run: install ## Main job: the engine's noise x estimator sweep (PRESET=smoke|quick|paper)
+	$(PY) -m gfpas +experiment=es_noise_compare preset=$(PRESET) hydra/launcher=local -m
+
+test: install ## Fast tests (what CI runs); skips tests marked slow
+	$(PY) -m pytest
+
+test-slow: install ## Only the slow end-to-end tests
+	$(PY) -m pytest -m slow
+
+test-all: install ## Every test
+	$(PY) -m pytest -m ''
+
+lint: install ## ruff check and format check
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: install ## Apply ruff's fixes and format
+	$(VENV)/bin/ruff check --fix .
+	$(VENV)/bin/ruff format .
+
+ui: install ## MLflow UI over the project's store, on http://127.0.0.1:5000
+	$(VENV)/bin/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/mlflow.db \
+		--default-artifact-root $(CURDIR)/mlartifacts --host 127.0.0.1 --port 5000
+
+bench: install ## Benchmarks, each printing ratios measured side by side in one run
+	$(PY) benchmarks/es_engine.py
+	$(PY) benchmarks/es_backends.py
+
+metrics-doc: install ## Regenerate docs/metrics.md from gfpas.tracking.metrics
+	$(PY) -m gfpas.tracking.metrics > docs/metrics.md
+
+clean: ## Remove run outputs (keeps mlflow.db and mlartifacts/)
+	rm -rf outputs multirun/*/ state

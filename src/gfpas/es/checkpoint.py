@@ -1,0 +1,72 @@
+"""Atomic on-disk checkpoints of an :class:`ESState`."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from gfpas.es.state import ESState
+
+_FILE = "es_state.npz"
+
+
+class Checkpointer:
+    """Keeps the latest state in `directory`, written every `every` iterations.
+
+    A checkpoint is written to a temporary file and renamed into place, so a run killed while
+    saving leaves the previous checkpoint intact.
+    """
+
+    def __init__(self, directory: str | Path, every: int = 1) -> None:
+        if every < 1:
+            raise ValueError(f"checkpoint every={every!r} is not allowed: must be >= 1")
+        self.directory = Path(directory)
+        self.every = every
+
+    @property
+    def path(self) -> Path:
+        return self.directory / _FILE
+
+    def due(self, state: ESState, final: bool = False) -> bool:
+        return final or state.iteration % self.every == 0
+
+    def save(self, state: ESState) -> None:
+        self.directory.mkdir(parents=True, exist_ok=True)
+        meta = {
+            "iteration": state.iteration,
+            "rng_state": state.rng_state,
+            "best_value": state.best_value,
+            "evaluations": state.evaluations,
+            "wall_time_s": state.wall_time_s,
+            "extra": state.extra,
+        }
+        arrays = {"theta": state.theta}
+        if state.adam_m is not None:
+            arrays["adam_m"] = state.adam_m
+            arrays["adam_v"] = state.adam_v
+        tmp = self.path.with_suffix(".tmp.npz")
+        with open(tmp, "wb") as fh:
+            np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, self.path)
+
+    def load(self) -> ESState | None:
+        if not self.path.exists():
+            return None
+        with np.load(self.path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            return ESState(
+                theta=data["theta"].copy(),
+                rng_state=meta["rng_state"],
+                iteration=meta["iteration"],
+                adam_m=data["adam_m"].copy() if "adam_m" in data else None,
+                adam_v=data["adam_v"].copy() if "adam_v" in data else None,
+                best_value=meta["best_value"],
+                evaluations=meta["evaluations"],
+                wall_time_s=meta["wall_time_s"],
+                extra=meta["extra"],
+            )

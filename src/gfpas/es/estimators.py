@@ -1,0 +1,56 @@
+"""Gradient estimates from antithetic pairs of measurements.
+
+For linear F(θ) = gᵀθ and Δ with independent zero-mean coordinates:
+
+* `es`:   (y⁺ − y⁻)/(2c) · Δ / E[Δᵢ²] = (gᵀΔ) Δ / E[Δᵢ²], whose mean is g for every noise.
+* `spsa`: (y⁺ − y⁻)/(2c·Δᵢ) = gᵢ + Σ_{j≠i} gⱼ Δⱼ/Δᵢ. With Rademacher Δ, 1/Δᵢ = Δᵢ and the
+  estimate is unbiased (Spall's SPSA). With Gaussian or Laplace Δ, E[1/Δᵢ²] is infinite: the
+  cross terms have no finite variance (nor, strictly, a mean), so averages of the estimate do
+  not settle as more draws are taken. See docs/estimators.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gfpas.es.config import Estimator, FitnessShaping
+
+
+def centered_ranks(values: np.ndarray) -> np.ndarray:
+    """Ranks of `values` mapped linearly onto [-0.5, 0.5] (Salimans et al. 2017)."""
+    flat = values.ravel()
+    ranks = np.empty(flat.size, dtype=np.float64)
+    ranks[np.argsort(flat, kind="stable")] = np.arange(flat.size, dtype=np.float64)
+    if flat.size > 1:
+        ranks = ranks / (flat.size - 1) - 0.5
+    else:
+        ranks[:] = 0.0
+    return ranks.reshape(values.shape)
+
+
+def shape_fitness(values: np.ndarray, shaping: FitnessShaping) -> np.ndarray:
+    if shaping is FitnessShaping.centered_rank:
+        return centered_ranks(values)
+    return np.asarray(values, dtype=np.float64)
+
+
+def estimate_gradient(
+    estimator: Estimator,
+    deltas: np.ndarray,
+    y_plus: np.ndarray,
+    y_minus: np.ndarray,
+    c: float,
+    delta_second_moment: float,
+) -> np.ndarray:
+    """Average over the K directions (rows of `deltas`) of the chosen per-direction estimate."""
+    k = deltas.shape[0]
+    slopes = (np.asarray(y_plus, np.float64) - np.asarray(y_minus, np.float64)) / (2.0 * c)
+    if estimator is Estimator.es:
+        weights = (slopes / (k * delta_second_moment)).astype(np.float32)
+        return weights @ deltas
+    if estimator is Estimator.spsa:
+        # Eq. 4 divides by Δᵢ. A coordinate drawn as exactly 0 (float32 draws do hit it, about
+        # once in 10⁷) would give inf; Eq. 4 is undefined there, and it contributes nothing.
+        inverse = np.divide(np.float32(1.0), deltas, out=np.zeros_like(deltas), where=deltas != 0)
+        return (slopes / k).astype(np.float32) @ inverse
+    raise ValueError(f"unknown estimator {estimator!r}")  # pragma: no cover

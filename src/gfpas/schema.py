@@ -1,0 +1,99 @@
+"""Structured configs for every config group, registered in Hydra's ConfigStore.
+
+Each YAML file under conf/ names its schema in its defaults list, so a misspelt key or a
+value of the wrong type fails at composition; range checks run in the dataclasses'
+`__post_init__` when :func:`validate` builds them, before any work starts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from gfpas.es.config import OptimizerConfig
+from gfpas.tasks.es_bench import EsBenchTaskConfig
+
+
+class Backend(str, Enum):
+    serial = "serial"
+    process = "process"
+
+
+@dataclass
+class PathsConfig:
+    # Resolved by the `gfpas.project_root` resolver: GFPAS_ROOT, else the source checkout.
+    root_dir: str = "${gfpas.project_root:}"
+    # Checkpoints and stage outputs, keyed by the config hash of the run that made them.
+    state_dir: str = "${paths.root_dir}/state"
+
+
+@dataclass
+class TrackingConfig:
+    enabled: bool = True
+    # A relative sqlite/file URI is made absolute against paths.root_dir.
+    uri: str = "${oc.env:MLFLOW_TRACKING_URI,sqlite:///${paths.root_dir}/mlflow.db}"
+    artifact_root: str = "${paths.root_dir}/mlartifacts"
+    experiment: str = "${task.name}"
+
+
+@dataclass
+class EvaluationConfig:
+    backend: Backend = Backend.serial
+    workers: int = 2
+
+    def __post_init__(self) -> None:
+        self.backend = Backend(self.backend)
+        if self.workers < 1:
+            raise ValueError(f"evaluation.workers={self.workers!r} is not allowed: must be >= 1")
+
+
+@dataclass
+class PresetConfig:
+    """One switch that scales every task (sizes, epochs, iterations)."""
+
+    name: str = MISSING
+    es_iterations: int = MISSING
+    es_dim: int = MISSING
+
+    def __post_init__(self) -> None:
+        for key in ("es_iterations", "es_dim"):
+            if getattr(self, key) < 1:
+                raise ValueError(
+                    f"preset.{key}={getattr(self, key)!r} is not allowed: must be >= 1"
+                )
+
+
+@dataclass
+class Config:
+    task: Any = MISSING
+    optimizer: OptimizerConfig = MISSING
+    preset: PresetConfig = MISSING
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    paths: PathsConfig = field(default_factory=PathsConfig)
+    seed: int = 0
+    # Continue from a checkpoint of the same config if one exists.
+    resume: bool = True
+    progress_every_s: float = 5.0
+
+
+TASK_SCHEMAS: dict[str, type] = {"es_bench": EsBenchTaskConfig}
+
+
+def register() -> None:
+    cs = ConfigStore.instance()
+    cs.store(name="config_schema", node=Config)
+    # Kept out of the user-facing groups, so `optimizer=?` lists only real choices.
+    cs.store(group="schema", name="optimizer", node=OptimizerConfig)
+    cs.store(group="schema", name="preset", node=PresetConfig)
+    for name, schema in TASK_SCHEMAS.items():
+        cs.store(group="schema", name=name, node=schema)
+
+
+def validate(cfg: DictConfig) -> Config:
+    """Build the typed config, running every range check; raises ValueError naming the key."""
+    return OmegaConf.to_object(cfg)

@@ -1,0 +1,19 @@
+"""What `python -m gfpas task=<name>` runs."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from omegaconf import DictConfig
+
+from gfpas.tasks import es_bench
+
+TASKS: dict[str, Callable[[DictConfig], Any]] = {"es_bench": es_bench.run}
+
+
+def run_task(cfg: DictConfig) -> Any:
+    name = cfg.task.name
+    if name not in TASKS:
+        raise ValueError(f"task.name={name!r} is not allowed: choose one of {sorted(TASKS)}")
+    return TASKS[name](cfg)

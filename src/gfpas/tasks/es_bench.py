@@ -1,0 +1,100 @@
+"""task=es_bench: the gradient-free engine on standard objectives, tracked in MLflow."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from gfpas.es import Checkpointer, GradientFreeOptimizer, make_backend, objectives, optimize
+from gfpas.tracking.metrics import es_step_metrics, log_metrics
+from gfpas.tracking.params import config_hash
+from gfpas.tracking.run import tracked_run
+
+log = logging.getLogger(__name__)
+
+
+class BenchObjective(str, Enum):
+    sphere = "sphere"
+    rosenbrock = "rosenbrock"
+    noisy_quadratic = "noisy_quadratic"
+
+
+@dataclass
+class EsBenchTaskConfig:
+    name: str = "es_bench"
+    objective: BenchObjective = BenchObjective.sphere
+    dim: int = "${preset.es_dim}"  # type: ignore[assignment]
+    iterations: int = "${preset.es_iterations}"  # type: ignore[assignment]
+    checkpoint_every: int = 10
+
+    def __post_init__(self) -> None:
+        self.objective = BenchObjective(self.objective)
+        for key in ("dim", "iterations", "checkpoint_every"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
+
+
+def state_dir(cfg: DictConfig) -> Path:
+    return Path(cfg.paths.state_dir) / cfg.task.name / config_hash(cfg)
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    optimizer_cfg = OmegaConf.to_object(cfg.optimizer)
+    task = cfg.task
+    name = str(task.objective.value if isinstance(task.objective, Enum) else task.objective)
+    objective = objectives.get(name)
+    center_value = objectives.get(name, noise_free=True)
+    theta0 = objectives.start_point(name, task.dim)
+    checkpointer = Checkpointer(state_dir(cfg), every=task.checkpoint_every)
+    if not cfg.resume and checkpointer.path.exists():
+        checkpointer.path.unlink()
+    optimizer = GradientFreeOptimizer(optimizer_cfg)
+    tags = {
+        "gfpas.objective": name,
+        "gfpas.noise": optimizer_cfg.noise.value,
+        "gfpas.estimator": optimizer_cfg.estimator.value,
+        "gfpas.step": optimizer_cfg.step.value,
+    }
+    run_name = f"{name}-{task.dim}-{optimizer_cfg.noise.value}-{optimizer_cfg.estimator.value}"
+    with (
+        tracked_run(cfg, run_name, tags, state_dir=checkpointer.directory) as run_id,
+        make_backend(cfg.evaluation.backend.value, cfg.evaluation.workers) as backend,
+    ):
+
+        def on_step(state, info) -> None:
+            metrics = es_step_metrics(state, info)
+            metrics["es_bench/center_value"] = center_value(state.theta, 0)
+            log_metrics(metrics, step=info.iteration)
+
+        final = optimize(
+            optimizer,
+            objective,
+            theta0,
+            task.iterations,
+            cfg.seed,
+            backend,
+            checkpointer=checkpointer,
+            on_step=on_step,
+            progress_every_s=cfg.progress_every_s,
+        )
+        summary = {
+            "es_bench/initial_value": center_value(theta0, 0),
+            "es_bench/final_value": center_value(final.theta, 0),
+            "es_bench/iterations_per_s": final.iteration / max(final.wall_time_s, 1e-9),
+        }
+        log_metrics(summary)
+    log.info(
+        "%s: %s from %.6g to %.6g in %d iterations (run %s)",
+        run_name,
+        name,
+        summary["es_bench/initial_value"],
+        summary["es_bench/final_value"],
+        final.iteration,
+        run_id,
+    )
+    return {"run_id": run_id, **summary}

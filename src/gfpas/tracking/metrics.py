@@ -1,0 +1,73 @@
+"""Every metric a gfpas run logs, named in one place and explained (docs/metrics.md is made
+from this table: `python -m gfpas.tracking.metrics > docs/metrics.md`)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import mlflow
+
+from gfpas.es.engine import StepInfo
+from gfpas.es.state import ESState
+
+METRICS: dict[str, str] = {
+    # The gradient-free engine, per iteration (step = iteration index, from 0).
+    "es/mean_value": "Mean of the 2K measurements y± of the iteration's perturbed candidates.",
+    "es/max_value": "Largest of the iteration's 2K measurements y±.",
+    "es/best_value": "Largest measurement seen so far in the run (over all perturbed candidates).",
+    "es/gradient_norm": "Euclidean norm of the gradient estimate before the update rule.",
+    "es/step_size": "Gain a_k of the iteration (SGD step, or Adam's learning rate).",
+    "es/perturbation_size": "Gain c_k: candidates are θ ± c_k·Δ.",
+    "es/evaluations": "Objective evaluations so far in the run (2K per iteration).",
+    "es/wall_time_s": "Seconds spent in ask, evaluation and tell so far, summed across resumes.",
+    # task=es_bench, per iteration.
+    "es_bench/center_value": "Noise-free objective at the current iterate θ (a reward: −f(θ)).",
+    # task=es_bench, once at the end.
+    "es_bench/final_value": "Noise-free objective at the final iterate.",
+    "es_bench/initial_value": "Noise-free objective at the starting point.",
+    "es_bench/iterations_per_s": "Iterations per second of wall time over the whole run.",
+}
+
+
+def log_metrics(values: Mapping[str, float], step: int | None = None) -> None:
+    """Log registered metrics to the active MLflow run; an unregistered name is a bug.
+
+    With tracking disabled there is no active run, and nothing is logged.
+    """
+    unknown = sorted(set(values) - METRICS.keys())
+    if unknown:
+        raise KeyError(f"metrics {unknown} are not in gfpas.tracking.metrics.METRICS")
+    if mlflow.active_run() is not None:
+        mlflow.log_metrics({k: float(v) for k, v in values.items()}, step=step)
+
+
+def es_step_metrics(state: ESState, info: StepInfo) -> dict[str, float]:
+    return {
+        "es/mean_value": info.mean_value,
+        "es/max_value": info.max_value,
+        "es/best_value": info.best_value,
+        "es/gradient_norm": info.gradient_norm,
+        "es/step_size": info.step_size,
+        "es/perturbation_size": info.perturbation_size,
+        "es/evaluations": info.evaluations,
+        "es/wall_time_s": state.wall_time_s,
+    }
+
+
+def markdown_table() -> str:
+    lines = [
+        "# Logged metrics",
+        "",
+        "Every metric a gfpas run logs to MLflow, namespaced by task. Generated from",
+        "`gfpas.tracking.metrics.METRICS` by `python -m gfpas.tracking.metrics`; edit that table,",
+        "not this file.",
+        "",
+        "| metric | meaning |",
+        "| --- | --- |",
+    ]
+    lines += [f"| `{name}` | {meaning} |" for name, meaning in METRICS.items()]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(markdown_table(), end="")

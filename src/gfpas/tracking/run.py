@@ -1,0 +1,120 @@
+"""The lifecycle of one tracked MLflow run: config, commit and tags in; FAILED on any error."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+
+import mlflow
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from mlflow.exceptions import MlflowException
+from mlflow.tracking import MlflowClient
+from omegaconf import DictConfig, OmegaConf
+
+from gfpas.tracking.git import git_commit
+from gfpas.tracking.params import config_hash, flatten, resolved_container
+from gfpas.tracking.store import absolute_tracking_uri, ensure_experiment
+
+PARENT_RUN_FILE = "mlflow_parent_run.json"
+# Beside a run's checkpoints: the MLflow run that last wrote them.
+RUN_FILE = "mlflow_run.json"
+
+
+def tracking_uri(cfg: DictConfig) -> str:
+    return absolute_tracking_uri(cfg.tracking.uri, cfg.paths.root_dir)
+
+
+def sweep_parent_run_id() -> str | None:
+    """The parent run of this Hydra multirun job, written by the sweep callback; else None."""
+    if not HydraConfig.initialized():
+        return None
+    hydra_cfg = HydraConfig.get()
+    if hydra_cfg.mode != RunMode.MULTIRUN:
+        return None
+    parent_file = Path(hydra_cfg.sweep.dir) / PARENT_RUN_FILE
+    if not parent_file.exists():
+        return None
+    return json.loads(parent_file.read_text())["run_id"]
+
+
+def _hydra_tags() -> dict[str, str]:
+    if not HydraConfig.initialized():
+        return {}
+    hydra_cfg = HydraConfig.get()
+    tags = {"gfpas.overrides": " ".join(hydra_cfg.overrides.task)}
+    if hydra_cfg.mode == RunMode.MULTIRUN:
+        tags["gfpas.sweep_job"] = str(hydra_cfg.job.num)
+    return tags
+
+
+def _take_over_from(client: MlflowClient, state_dir: Path) -> dict[str, str]:
+    """Tags linking a resumed run to the run that wrote `state_dir` before.
+
+    A process killed outright (SIGKILL, power loss) leaves its run RUNNING; the run that
+    resumes from its checkpoints marks it KILLED, so nothing stays RUNNING.
+    """
+    record = state_dir / RUN_FILE
+    if not record.exists():
+        return {}
+    previous = json.loads(record.read_text())["run_id"]
+    try:
+        if client.get_run(previous).info.status == "RUNNING":
+            client.set_terminated(previous, "KILLED")
+    except MlflowException:
+        return {}  # that run lives in another store
+    return {"gfpas.resumed_from_run": previous}
+
+
+@contextmanager
+def tracked_run(
+    cfg: DictConfig,
+    run_name: str | None = None,
+    tags: Mapping[str, str] | None = None,
+    state_dir: Path | None = None,
+) -> Iterator[str | None]:
+    """Start a run in the project's store (nested under the sweep's parent in a multirun),
+    log the resolved config as params and as `config.yaml`, and yield the run id.
+
+    The run ends FINISHED, or FAILED (KILLED on Ctrl-C) if the body raises. With
+    `tracking.enabled=false` nothing is tracked and None is yielded. `state_dir` is where the
+    run keeps resumable state: the run id is recorded there for the run that resumes it.
+    """
+    if not cfg.tracking.enabled:
+        yield None
+        return
+    uri = tracking_uri(cfg)
+    mlflow.set_tracking_uri(uri)
+    client = MlflowClient(uri)
+    experiment_id = ensure_experiment(client, cfg.tracking.experiment, cfg.tracking.artifact_root)
+    resume_tags = _take_over_from(client, state_dir) if state_dir is not None else {}
+    commit, dirty = git_commit(cfg.paths.root_dir)
+    all_tags = {
+        "gfpas.task": str(cfg.task.name),
+        "gfpas.preset": str(cfg.preset.name),
+        "gfpas.config_hash": config_hash(cfg),
+        "mlflow.source.git.commit": commit,
+        "gfpas.git_dirty": str(dirty).lower(),
+        **_hydra_tags(),
+        **resume_tags,
+        **(tags or {}),
+    }
+    run = mlflow.start_run(
+        experiment_id=experiment_id,
+        run_name=run_name,
+        parent_run_id=sweep_parent_run_id(),
+        tags=all_tags,
+    )
+    if state_dir is not None:
+        state_dir.mkdir(parents=True, exist_ok=True)
+        (state_dir / RUN_FILE).write_text(json.dumps({"run_id": run.info.run_id}))
+    try:
+        mlflow.log_params(flatten(resolved_container(cfg)))
+        mlflow.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
+        yield run.info.run_id
+    except BaseException as error:
+        mlflow.end_run(status="KILLED" if isinstance(error, KeyboardInterrupt) else "FAILED")
+        raise
+    mlflow.end_run(status="FINISHED")

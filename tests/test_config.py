@@ -1,0 +1,104 @@
+"""Every config group composes into its schema; bad overrides fail naming key and choices."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hydra.errors import ConfigCompositionException
+from omegaconf.errors import ConfigAttributeError, ConfigKeyError, ValidationError
+
+import gfpas.app
+from gfpas import schema
+from gfpas.__main__ import _multirun_flag_last
+
+CONF = Path(gfpas.app.CONF_DIR)
+
+
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+@pytest.mark.parametrize("optimizer", options("optimizer"))
+@pytest.mark.parametrize("preset", options("preset"))
+def test_every_optimizer_and_preset_composes_and_validates(make_cfg, optimizer, preset):
+    cfg = make_cfg(f"optimizer={optimizer}", f"preset={preset}")
+    typed = schema.validate(cfg)
+    assert typed.optimizer.noise.value == optimizer
+    assert typed.preset.name == preset
+
+
+@pytest.mark.parametrize("task", options("task"))
+def test_every_task_composes_and_validates(make_cfg, task):
+    typed = schema.validate(make_cfg(f"task={task}", "preset=smoke"))
+    assert typed.task.name == task
+
+
+@pytest.mark.parametrize("experiment", options("experiment"))
+def test_every_experiment_composes_with_its_sweep(make_cfg, experiment):
+    cfg = make_cfg(f"+experiment={experiment}", "preset=smoke")
+    schema.validate(cfg)
+    assert cfg.tracking.experiment == experiment
+
+
+def test_presets_scale_the_task(make_cfg):
+    smoke, quick = make_cfg("preset=smoke"), make_cfg("preset=quick")
+    assert smoke.task.iterations < quick.task.iterations
+    assert smoke.task.dim < quick.task.dim
+
+
+def test_outputs_and_store_follow_the_root(make_cfg, tmp_path):
+    cfg = make_cfg()
+    assert cfg.paths.state_dir == f"{tmp_path}/state"
+    assert cfg.tracking.uri == f"sqlite:///{tmp_path}/mlflow.db"
+
+
+def test_unknown_optimizer_lists_the_choices(make_cfg):
+    with pytest.raises(ConfigCompositionException) as error:
+        make_cfg("optimizer=adagrad")
+    text = str(error.value)
+    assert "optimizer/adagrad" in text
+    for choice in ("gaussian", "laplace", "rademacher"):
+        assert choice in text
+    listed = text.split("Available options in 'optimizer':")[1].split("Config search path")[0]
+    assert listed.split() == ["gaussian", "laplace", "rademacher"]
+
+
+def test_misspelt_key_is_named(make_cfg):
+    with pytest.raises(ConfigCompositionException) as error:
+        make_cfg("optimizer.scal=0.1")
+    assert isinstance(error.value.__cause__, ConfigAttributeError | ConfigKeyError)
+    assert "Key 'scal' not in 'OptimizerConfig'" in str(error.value.__cause__)
+
+
+def test_wrong_type_is_named(make_cfg):
+    with pytest.raises(ConfigCompositionException) as error:
+        make_cfg("optimizer.population=many")
+    assert isinstance(error.value.__cause__, ValidationError)
+    assert "optimizer.population" in str(error.value.__cause__)
+
+
+def test_unknown_enum_value_lists_the_allowed(make_cfg):
+    with pytest.raises(ConfigCompositionException) as error:
+        make_cfg("optimizer.estimator=fd")
+    assert "expected one of [spsa, es]" in str(error.value.__cause__)
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("optimizer.scale=-0.07", "optimizer.scale=-0.07 is not allowed"),
+        ("task.dim=0", "task.dim=0 is not allowed"),
+        ("evaluation.workers=0", "evaluation.workers=0 is not allowed"),
+    ],
+)
+def test_out_of_range_values_fail_before_any_work(make_cfg, override, message):
+    cfg = make_cfg(override)
+    with pytest.raises(ValueError, match=message):
+        schema.validate(cfg)
+
+
+def test_multirun_flag_may_stand_anywhere():
+    argv = ["task=es_bench", "-m", "optimizer=laplace,gaussian"]
+    assert _multirun_flag_last(argv) == ["task=es_bench", "optimizer=laplace,gaussian", "-m"]
+    assert _multirun_flag_last(["+experiment=x", "-m"]) == ["+experiment=x", "-m"]
