@@ -5,6 +5,7 @@ defaults:
   - task: es_bench
   - optimizer: laplace
   - preset: quick
+  - domain: source
   - override hydra/job_logging: gfpas
   - _self_
 

@@ -6,3 +6,8 @@ defaults:
 name: paper
 es_iterations: 5000
 es_dim: 1000000
+collect_train_episodes: 1300
+collect_val_episodes: 110
+collect_test_episodes: 110
+collect_episode_s: 300.0
+expert_eval_episodes: 500

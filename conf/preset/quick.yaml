@@ -6,3 +6,8 @@ defaults:
 name: quick
 es_iterations: 300
 es_dim: 1000
+collect_train_episodes: 40
+collect_val_episodes: 8
+collect_test_episodes: 12
+collect_episode_s: 40.0
+expert_eval_episodes: 50

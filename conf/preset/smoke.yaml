@@ -6,3 +6,8 @@ defaults:
 name: smoke
 es_iterations: 20
 es_dim: 10
+collect_train_episodes: 2
+collect_val_episodes: 1
+collect_test_episodes: 1
+collect_episode_s: 4.0
+expert_eval_episodes: 4

@@ -14,8 +14,11 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+from gfpas.driving.domains import DomainConfig
 from gfpas.es.config import OptimizerConfig
+from gfpas.tasks.collect import CollectTaskConfig
 from gfpas.tasks.es_bench import EsBenchTaskConfig
+from gfpas.tasks.expert_eval import ExpertEvalTaskConfig
 
 
 class Backend(str, Enum):
@@ -29,6 +32,8 @@ class PathsConfig:
     root_dir: str = "${gfpas.project_root:}"
     # Checkpoints and stage outputs, keyed by the config hash of the run that made them.
     state_dir: str = "${paths.root_dir}/state"
+    # Stage outputs that later tasks read (demonstrations), keyed by the config that made them.
+    data_dir: str = "${paths.root_dir}/data"
 
 
 @dataclass
@@ -58,9 +63,14 @@ class PresetConfig:
     name: str = MISSING
     es_iterations: int = MISSING
     es_dim: int = MISSING
+    collect_train_episodes: int = MISSING
+    collect_val_episodes: int = MISSING
+    collect_test_episodes: int = MISSING
+    collect_episode_s: float = MISSING
+    expert_eval_episodes: int = MISSING
 
     def __post_init__(self) -> None:
-        for key in ("es_iterations", "es_dim"):
+        for key in ("es_iterations", "es_dim", "collect_episode_s", "expert_eval_episodes"):
             if getattr(self, key) < 1:
                 raise ValueError(
                     f"preset.{key}={getattr(self, key)!r} is not allowed: must be >= 1"
@@ -72,6 +82,8 @@ class Config:
     task: Any = MISSING
     optimizer: OptimizerConfig = MISSING
     preset: PresetConfig = MISSING
+    # The domain that single-domain tasks (expert_eval, evaluate, adapt) drive in.
+    domain: DomainConfig = MISSING
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     paths: PathsConfig = field(default_factory=PathsConfig)
@@ -81,7 +93,11 @@ class Config:
     progress_every_s: float = 5.0
 
 
-TASK_SCHEMAS: dict[str, type] = {"es_bench": EsBenchTaskConfig}
+TASK_SCHEMAS: dict[str, type] = {
+    "es_bench": EsBenchTaskConfig,
+    "collect": CollectTaskConfig,
+    "expert_eval": ExpertEvalTaskConfig,
+}
 
 
 def register() -> None:
@@ -90,6 +106,7 @@ def register() -> None:
     # Kept out of the user-facing groups, so `optimizer=?` lists only real choices.
     cs.store(group="schema", name="optimizer", node=OptimizerConfig)
     cs.store(group="schema", name="preset", node=PresetConfig)
+    cs.store(group="schema", name="domain", node=DomainConfig)
     for name, schema in TASK_SCHEMAS.items():
         cs.store(group="schema", name=name, node=schema)
 

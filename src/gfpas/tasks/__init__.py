@@ -7,9 +7,13 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from gfpas.tasks import es_bench
+from gfpas.tasks import collect, es_bench, expert_eval
 
-TASKS: dict[str, Callable[[DictConfig], Any]] = {"es_bench": es_bench.run}
+TASKS: dict[str, Callable[[DictConfig], Any]] = {
+    "es_bench": es_bench.run,
+    "collect": collect.run,
+    "expert_eval": expert_eval.run,
+}
 
 
 def run_task(cfg: DictConfig) -> Any:

@@ -26,6 +26,23 @@ METRICS: dict[str, str] = {
     "es_bench/final_value": "Noise-free objective at the final iterate.",
     "es_bench/initial_value": "Noise-free objective at the starting point.",
     "es_bench/iterations_per_s": "Iterations per second of wall time over the whole run.",
+    # task=collect, once at the end.
+    "collect/frames": "Frames in the dataset, all splits (reused shards included).",
+    "collect/frames_collected": "Frames collected by this run (shards it did not find on disk).",
+    "collect/frames_per_s": "Frames collected per second of wall time by this run, all workers.",
+    "collect/shards_reused": "Shards found complete and verified on disk, so not collected again.",
+    "collect/expert_episodes": "Source-domain (train + val) episodes the expert drove.",
+    "collect/expert_crash_free_pct": "Percent of those episodes that ended without a crash.",
+    "collect/expert_lane_violations_per_km": "Lane-violation events per km over those episodes.",
+    "collect/expert_km": "Kilometres the expert drove in those episodes.",
+    # task=expert_eval, once at the end.
+    "expert_eval/episodes": "Episodes the expert drove in `domain`.",
+    "expert_eval/crash_free_pct": "Percent of episodes without a crash (collision or off-road).",
+    "expert_eval/crashes": "Crashes: collisions plus off-road exits.",
+    "expert_eval/lane_violations": "Lane-violation events (counted once at each onset).",
+    "expert_eval/lane_violations_per_km": "Lane-violation events per km driven.",
+    "expert_eval/km": "Kilometres driven.",
+    "expert_eval/meets_bar": "1 if crash-free % and violations/km meet the task's bar, else 0.",
 }
 
 

@@ -1,0 +1,134 @@
+"""An ego-centric RGB camera: a 66x200 top-down view that turns with the ego's heading.
+
+Forward points to the right of the frame, the ego sits `ego_x` pixels from the left edge.
+The frame is drawn directly in the ego's frame with OpenCV (road surfaces, markings, cars),
+which is cheaper than rendering highway-env's world-aligned view and rotating it.
+Colours follow highway-env's: the ego is yellow, traffic blue, crashed cars red.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from highway_env.road.lane import AbstractLane, CircularLane, LineType, StraightLane
+
+GRASS = (70, 115, 55)
+ROAD = (100, 100, 100)
+MARKING = (235, 235, 235)
+EGO = (235, 200, 40)
+TRAFFIC = (50, 100, 220)
+CRASHED = (220, 40, 40)
+
+STRIPE_SPACING = 4.33 * 2  # m between dash starts (highway-env draws 4.33 m at its own scale)
+STRIPE_LENGTH = 3.0
+_SHIFT = 3  # fixed-point bits for sub-pixel drawing
+_ONE = 1 << _SHIFT
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    height: int = 66
+    width: int = 200
+    pixels_per_meter: float = 4.0
+    ego_x: int = 40
+
+
+def lane_points(lane: AbstractLane, s: np.ndarray, lateral: float) -> np.ndarray:
+    """World points of `lane` at longitudinal positions `s` and one lateral offset."""
+    if type(lane) is StraightLane:
+        return lane.start + s[:, None] * lane.direction + lateral * lane.direction_lateral
+    if type(lane) is CircularLane:
+        phi = lane.direction * s / lane.radius + lane.start_phase
+        radius = lane.radius - lateral * lane.direction
+        return lane.center + radius * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    return np.array([lane.position(float(x), lateral) for x in s]).reshape(-1, 2)
+
+
+class EgoCamera:
+    def __init__(self, spec: CameraSpec | None = None) -> None:
+        self.spec = spec or CameraSpec()
+        sp = self.spec
+        corners = np.array([[0, 0], [sp.width, 0], [0, sp.height], [sp.width, sp.height]])
+        origin = np.array([sp.ego_x, sp.height / 2])
+        self.view_radius_m = float(np.max(np.linalg.norm(corners - origin, axis=1))) / (
+            sp.pixels_per_meter
+        )
+
+    def _to_pixels(self, points: np.ndarray, origin: np.ndarray, heading: float) -> np.ndarray:
+        sp = self.spec
+        c, s = np.cos(heading), np.sin(heading)
+        d = points - origin
+        u = sp.ego_x + sp.pixels_per_meter * (d[:, 0] * c + d[:, 1] * s)
+        v = sp.height / 2 + sp.pixels_per_meter * (-d[:, 0] * s + d[:, 1] * c)
+        return np.round(np.stack([u, v], axis=1) * _ONE).astype(np.int32)
+
+    def render(self, road, ego) -> np.ndarray:
+        sp = self.spec
+        frame = np.empty((sp.height, sp.width, 3), dtype=np.uint8)
+        frame[:] = GRASS
+        origin, heading = np.asarray(ego.position, dtype=float), float(ego.heading)
+        reach = self.view_radius_m + 2.0
+        markings = []
+        for lane in self._visible_lanes(road, origin, reach):
+            s_here = lane.local_coordinates(origin)[0]
+            lo = max(0.0, s_here - reach)
+            hi = min(lane.length, s_here + reach)
+            if hi <= lo:
+                continue
+            s = np.linspace(lo, hi, max(2, int((hi - lo) / 1.0) + 1))
+            half = lane.width_at(0) / 2
+            left = self._to_pixels(lane_points(lane, s, -half), origin, heading)
+            right = self._to_pixels(lane_points(lane, s, half), origin, heading)
+            cv2.fillPoly(frame, [np.vstack([left, right[::-1]])], ROAD, cv2.LINE_AA, _SHIFT)
+            for side, edge in ((0, left), (1, right)):
+                kind = lane.line_types[side]
+                if kind in (LineType.CONTINUOUS, LineType.CONTINUOUS_LINE):
+                    markings.append(edge)
+                elif kind == LineType.STRIPED:
+                    markings.extend(
+                        self._dashes(lane, lo, hi, -half if side == 0 else half, origin, heading)
+                    )
+        if markings:
+            cv2.polylines(frame, markings, False, MARKING, 1, cv2.LINE_AA, _SHIFT)
+        for vehicle in road.vehicles:
+            if np.linalg.norm(vehicle.position - origin) > reach + vehicle.LENGTH:
+                continue
+            color = CRASHED if vehicle.crashed else EGO if vehicle is ego else TRAFFIC
+            cv2.fillPoly(frame, [self._body(vehicle, origin, heading)], color, cv2.LINE_AA, _SHIFT)
+        return frame
+
+    def _visible_lanes(self, road, origin: np.ndarray, reach: float):
+        for lanes in (lanes for to in road.network.graph.values() for lanes in to.values()):
+            for lane in lanes:
+                s, r = lane.local_coordinates(origin)
+                if abs(r) > reach + lane.width_at(0):
+                    continue
+                if s < -reach or s > lane.length + reach:
+                    continue
+                yield lane
+
+    def _dashes(self, lane, lo: float, hi: float, lateral: float, origin, heading) -> list:
+        # Dashes fixed to the road (by absolute s), so they move past the camera as it drives.
+        first = np.floor(lo / STRIPE_SPACING) * STRIPE_SPACING
+        starts = np.arange(first, hi, STRIPE_SPACING)
+        a = np.maximum(starts, lo)
+        b = np.minimum(starts + STRIPE_LENGTH, hi)
+        keep = b > a
+        if not np.any(keep):
+            return []
+        # Three points a dash (ends and middle) so dashes bend with curved lanes.
+        s = np.stack([a[keep], (a[keep] + b[keep]) / 2, b[keep]], axis=1).ravel()
+        pixels = self._to_pixels(lane_points(lane, s, lateral), origin, heading)
+        return list(pixels.reshape(-1, 3, 2))
+
+    def _body(self, vehicle, origin, heading) -> np.ndarray:
+        half_l, half_w = vehicle.LENGTH / 2, vehicle.WIDTH / 2
+        c, s = np.cos(vehicle.heading), np.sin(vehicle.heading)
+        forward, left = np.array([c, s]), np.array([-s, c])
+        corners = [
+            vehicle.position + fx * half_l * forward + fy * half_w * left
+            for fx, fy in ((1, 1), (1, -1), (-1, -1), (-1, 1))
+        ]
+        return self._to_pixels(np.array(corners), origin, heading)

@@ -1,0 +1,185 @@
+"""Demonstration shards: memory-mappable uint8 frames, labels and per-frame metadata.
+
+Layout of a dataset directory:
+
+    manifest.json              counts, config, shards with their checksums (written last)
+    train/shard-00000/         frames.npy (N,66,200,3) uint8, labels.npy (N,3) float32,
+                               episode.npy, step.npy, road.npy, condition.npy,
+                               lateral_offset.npy, speed.npy, shard.json (sha256 per file)
+    val/...  test/...
+
+A shard is written into a temporary directory and renamed into place when complete, so a
+killed collection never leaves a half-written shard looking complete; a shard whose files do
+not match the checksums in its shard.json is named in a CorruptShardError.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gfpas.driving.conditions import CONDITIONS
+from gfpas.driving.domains import ROADS
+
+SPLITS = ("train", "val", "test")
+LABELS = ("steering", "throttle", "brake")
+ARRAYS = ("frames", "labels", "episode", "step", "road", "condition", "lateral_offset", "speed")
+SHARD_FILE = "shard.json"
+MANIFEST = "manifest.json"
+
+
+class CorruptShardError(RuntimeError):
+    pass
+
+
+def sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def shard_dir(root: Path, split: str, index: int) -> Path:
+    return Path(root) / split / f"shard-{index:05d}"
+
+
+class ShardWriter:
+    """Accumulates frames of one shard in memory, then writes them atomically."""
+
+    def __init__(self) -> None:
+        self.columns: dict[str, list] = {name: [] for name in ARRAYS}
+
+    def add(self, frame, label, episode, step, road, condition, lateral_offset, speed) -> None:
+        row = (
+            frame,
+            label,
+            episode,
+            step,
+            ROADS.index(road),
+            CONDITIONS.index(condition),
+            lateral_offset,
+            speed,
+        )
+        for name, value in zip(ARRAYS, row, strict=True):
+            self.columns[name].append(value)
+
+    def __len__(self) -> int:
+        return len(self.columns["frames"])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        dtypes = {
+            "frames": np.uint8,
+            "labels": np.float32,
+            "episode": np.int32,
+            "step": np.int32,
+            "road": np.uint8,
+            "condition": np.uint8,
+            "lateral_offset": np.float32,
+            "speed": np.float32,
+        }
+        out = {}
+        for name in ARRAYS:
+            values = self.columns[name]
+            out[name] = np.asarray(values, dtype=dtypes[name])
+        if not len(self):
+            out["frames"] = out["frames"].reshape(0, 66, 200, 3)
+            out["labels"] = out["labels"].reshape(0, 3)
+        return out
+
+    def write(self, final: Path, summary: dict) -> dict:
+        final = Path(final)
+        tmp = final.parent / f".{final.name}.tmp-{os.getpid()}"
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir(parents=True)
+        checksums = {}
+        for name, array in self.arrays().items():
+            path = tmp / f"{name}.npy"
+            np.save(path, array)
+            checksums[path.name] = sha256(path)
+        record = {**summary, "frames": len(self), "checksums": checksums}
+        (tmp / SHARD_FILE).write_text(json.dumps(record, indent=1))
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+        return record
+
+
+def read_shard_record(path: Path) -> dict | None:
+    """The shard's record if the shard is complete (renamed into place), else None."""
+    record = Path(path) / SHARD_FILE
+    return json.loads(record.read_text()) if record.exists() else None
+
+
+def verify_shard(path: Path) -> dict:
+    """Check every file of a complete shard against its checksum; returns its record."""
+    path = Path(path)
+    record = read_shard_record(path)
+    if record is None:
+        raise CorruptShardError(f"shard {path} has no {SHARD_FILE}: it is not complete")
+    for name, expected in record["checksums"].items():
+        file = path / name
+        if not file.exists():
+            raise CorruptShardError(f"shard {path} is missing {name}")
+        if sha256(file) != expected:
+            raise CorruptShardError(
+                f"shard {path}: {name} does not match its checksum (sha256 {expected[:12]}…); "
+                f"delete {path} and run the collection again to re-collect it"
+            )
+    return record
+
+
+def remove_partial_shards(root: Path) -> int:
+    """Delete temporary shard directories a killed collection left behind."""
+    removed = 0
+    for split in SPLITS:
+        for tmp in (Path(root) / split).glob(".shard-*.tmp-*"):
+            shutil.rmtree(tmp, ignore_errors=True)
+            removed += 1
+    return removed
+
+
+@dataclass
+class DemoSplit:
+    """One split of a dataset, memory-mapped: frames stay on disk until indexed."""
+
+    root: Path
+    split: str
+
+    def __post_init__(self) -> None:
+        manifest = json.loads((Path(self.root) / MANIFEST).read_text())
+        self.manifest = manifest
+        self.shards = [
+            {
+                name: np.load(Path(self.root) / entry["path"] / f"{name}.npy", mmap_mode="r")
+                for name in ARRAYS
+            }
+            for entry in manifest["shards"]
+            if entry["split"] == self.split and entry["frames"] > 0
+        ]
+        sizes = [len(shard["frames"]) for shard in self.shards]
+        self.offsets = np.cumsum([0, *sizes])
+
+    def __len__(self) -> int:
+        return int(self.offsets[-1])
+
+    def column(self, name: str) -> np.ndarray:
+        if not self.shards:
+            return np.zeros(0)
+        return np.concatenate([np.asarray(shard[name]) for shard in self.shards])
+
+    def __getitem__(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        if not 0 <= index < len(self):
+            raise IndexError(index)
+        shard = int(np.searchsorted(self.offsets, index, side="right") - 1)
+        local = index - self.offsets[shard]
+        return np.asarray(self.shards[shard]["frames"][local]), np.asarray(
+            self.shards[shard]["labels"][local]
+        )

@@ -1,0 +1,272 @@
+"""task=collect: expert demonstrations in shards (train/val from the source domain, test from
+the held-out target conditions), resumable, on all cores, tracked in MLflow."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import mlflow
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from gfpas.driving.conditions import CONDITIONS, apply_condition, condition_grid
+from gfpas.driving.dataset import (
+    MANIFEST,
+    SPLITS,
+    ShardWriter,
+    read_shard_record,
+    remove_partial_shards,
+    shard_dir,
+    verify_shard,
+)
+from gfpas.driving.domains import ROADS, DomainConfig
+from gfpas.driving.env import DriveEnv, as_domain
+from gfpas.driving.rollout import expert_policy, run_episode
+from gfpas.driving.safety import SafetyCounters
+from gfpas.progress import ProgressLine
+from gfpas.tracking.metrics import log_metrics
+from gfpas.tracking.run import tracked_run
+
+log = logging.getLogger(__name__)
+_SPLIT_CODES = {name: code for code, name in enumerate(SPLITS)}
+
+
+@dataclass
+class CollectTaskConfig:
+    name: str = "collect"
+    source: DomainConfig = field(default_factory=DomainConfig)
+    target: DomainConfig = field(default_factory=DomainConfig)
+    train_episodes: int = "${preset.collect_train_episodes}"  # type: ignore[assignment]
+    val_episodes: int = "${preset.collect_val_episodes}"  # type: ignore[assignment]
+    test_episodes: int = "${preset.collect_test_episodes}"  # type: ignore[assignment]
+    episode_s: float = "${preset.collect_episode_s}"  # type: ignore[assignment]
+    episodes_per_shard: int = 4
+    workers: int = 2
+    grid_samples: int = 4
+
+    def __post_init__(self) -> None:
+        for key in ("train_episodes", "val_episodes", "test_episodes"):
+            if getattr(self, key) < 0:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 0")
+        for key in ("episodes_per_shard", "workers"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
+        if self.episode_s <= 0:
+            raise ValueError(f"task.episode_s={self.episode_s!r} is not allowed: must be > 0")
+
+
+def episode_seed(seed: int, split: str, episode: int) -> int:
+    """Independent, reproducible seeds per (split, episode): no episode is in two splits."""
+    return int(np.random.SeedSequence([seed, _SPLIT_CODES[split], episode]).generate_state(1)[0])
+
+
+def dataset_identity(task: DictConfig, seed: int) -> dict[str, Any]:
+    keys = (
+        "source",
+        "target",
+        "train_episodes",
+        "val_episodes",
+        "test_episodes",
+        "episode_s",
+        "episodes_per_shard",
+    )
+    tree = OmegaConf.to_container(task, resolve=True, enum_to_str=True)
+    return {"seed": seed, **{k: tree[k] for k in keys}}
+
+
+def dataset_dir(cfg: DictConfig) -> Path:
+    identity = json.dumps(dataset_identity(cfg.task, cfg.seed), sort_keys=True)
+    digest = hashlib.sha256(identity.encode()).hexdigest()[:12]
+    return Path(cfg.paths.data_dir) / "demos" / digest
+
+
+def plan_shards(task: DictConfig, seed: int) -> list[dict[str, Any]]:
+    counts = {"train": task.train_episodes, "val": task.val_episodes, "test": task.test_episodes}
+    per_shard = task.episodes_per_shard
+    jobs = []
+    for split, episodes in counts.items():
+        domain = "target" if split == "test" else "source"
+        for index, first in enumerate(range(0, episodes, per_shard)):
+            ids = list(range(first, min(first + per_shard, episodes)))
+            jobs.append(
+                {
+                    "split": split,
+                    "index": index,
+                    "episodes": ids,
+                    "domain": domain,
+                    "seeds": [episode_seed(seed, split, e) for e in ids],
+                }
+            )
+    return jobs
+
+
+def _domain(task: DictConfig, which: str) -> dict[str, Any]:
+    domain = OmegaConf.to_container(task[which], resolve=True, enum_to_str=True)
+    return {**domain, "episode_s": float(task.episode_s)}
+
+
+def collect_shard(job: dict[str, Any]) -> dict[str, Any]:
+    """Drive the expert through one shard's episodes and write the shard (worker process)."""
+    env = DriveEnv(as_domain(job["domain_config"]))
+    writer = ShardWriter()
+    counters = SafetyCounters()
+    crashed = 0
+    for episode, seed in zip(job["episodes"], job["seeds"], strict=True):
+        step = [0]
+
+        def record(observation, action, info, episode=episode, step=step):
+            pre = info["pre"]
+            writer.add(
+                observation,
+                action,
+                episode,
+                step[0],
+                info["road"],
+                info["condition"],
+                pre["lateral_offset"],
+                pre["speed"],
+            )
+            step[0] += 1
+
+        result = run_episode(env, seed, expert_policy, on_step=record)
+        counters.add(result.counters)
+        crashed += int(result.crashed)
+    summary = {
+        "split": job["split"],
+        "episodes": job["episodes"],
+        "seeds": job["seeds"],
+        "crashed_episodes": crashed,
+        "safety": counters.to_dict(),
+    }
+    return writer.write(Path(job["path"]), summary)
+
+
+def sample_grid(task: DictConfig, seed: int, samples: int) -> np.ndarray:
+    """Each condition (rows) over the same few scenes (columns) from both domains' roads."""
+    env = DriveEnv(as_domain(_domain(task, "source")))
+    scenes = []
+    for k in range(samples):
+        env.reset(seed=episode_seed(seed, "train", 10_000 + k))
+        for _ in range(10):
+            env.step(env.expert_action())
+        scenes.append(env.render_clean())
+    rng = np.random.default_rng(seed)
+    frames = {
+        name: [apply_condition(name, s, rng, env.camera.spec) for s in scenes]
+        for name in CONDITIONS
+    }
+    return condition_grid(frames)
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    task = cfg.task
+    root = dataset_dir(cfg)
+    root.mkdir(parents=True, exist_ok=True)
+    removed = remove_partial_shards(root)
+    if removed:
+        log.info("removed %d half-written shard(s) left by an interrupted collection", removed)
+    jobs = plan_shards(task, cfg.seed)
+    domains = {"source": _domain(task, "source"), "target": _domain(task, "target")}
+    records: dict[int, dict] = {}
+    todo = []
+    for number, job in enumerate(jobs):
+        job["path"] = str(shard_dir(root, job["split"], job["index"]))
+        job["domain_config"] = domains[job["domain"]]
+        if read_shard_record(Path(job["path"])) is not None:
+            records[number] = verify_shard(Path(job["path"]))  # raises, naming a corrupt shard
+        else:
+            todo.append((number, job))
+    log.info(
+        "dataset %s: %d shards, %d already collected, %d to collect",
+        root,
+        len(jobs),
+        len(records),
+        len(todo),
+    )
+    with tracked_run(cfg, run_name=f"collect-{root.name}", tags={"gfpas.dataset": root.name}):
+        started = time.perf_counter()
+        frames_new = 0
+        progress = ProgressLine(
+            len(jobs), "collect shards", every_s=cfg.progress_every_s, start=len(records)
+        )
+        if todo:
+            context = multiprocessing.get_context("spawn")
+            workers = min(task.workers, len(todo))
+            with ProcessPoolExecutor(workers, mp_context=context) as pool:
+                futures = {number: pool.submit(collect_shard, job) for number, job in todo}
+                for number, future in futures.items():
+                    records[number] = future.result()
+                    frames_new += records[number]["frames"]
+                    rate = frames_new / (time.perf_counter() - started)
+                    progress.update(len(records), frames_per_s=rate)
+        elapsed = time.perf_counter() - started
+        manifest = _write_manifest(root, cfg, jobs, records)
+        grid = sample_grid(task, cfg.seed, task.grid_samples)
+        grid_path = root / "sample_frames.png"
+        cv2.imwrite(str(grid_path), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR))
+        expert = SafetyCounters()
+        crashed = episodes = 0
+        for number, record in records.items():
+            if jobs[number]["split"] != "test":
+                expert.add(SafetyCounters.from_dict(record["safety"]))
+                crashed += record["crashed_episodes"]
+                episodes += len(record["episodes"])
+        metrics = {
+            "collect/frames": manifest["frames"]["total"],
+            "collect/frames_collected": frames_new,
+            "collect/frames_per_s": frames_new / elapsed if frames_new else 0.0,
+            "collect/shards_reused": len(jobs) - len(todo),
+            "collect/expert_episodes": episodes,
+            "collect/expert_crash_free_pct": 100.0 * (episodes - crashed) / max(episodes, 1),
+            "collect/expert_lane_violations_per_km": expert.per_km(expert.lane_violations),
+            "collect/expert_km": expert.km,
+        }
+        log_metrics(metrics)
+        if mlflow.active_run() is not None:
+            mlflow.log_artifact(str(grid_path))
+            mlflow.log_artifact(str(root / MANIFEST))
+    log.info("collected %s: %s", root, json.dumps(manifest["frames"]))
+    return {"dataset": str(root), "grid": str(grid_path), **metrics}
+
+
+def _write_manifest(root: Path, cfg: DictConfig, jobs: list, records: dict) -> dict:
+    shards = []
+    for number, job in enumerate(jobs):
+        record = records[number]
+        shards.append(
+            {
+                "split": job["split"],
+                "index": job["index"],
+                "path": str(Path(job["path"]).relative_to(root)),
+                "frames": record["frames"],
+                "episodes": job["episodes"],
+                "checksums": record["checksums"],
+            }
+        )
+    frames = {split: sum(s["frames"] for s in shards if s["split"] == split) for split in SPLITS}
+    frames["total"] = sum(frames.values())
+    manifest = {
+        "frames": frames,
+        "episodes": {
+            split: sum(len(s["episodes"]) for s in shards if s["split"] == split)
+            for split in SPLITS
+        },
+        "identity": dataset_identity(cfg.task, cfg.seed),
+        "roads": list(ROADS),
+        "conditions": list(CONDITIONS),
+        "labels": ["steering", "throttle", "brake"],
+        "shards": shards,
+    }
+    tmp = root / f".{MANIFEST}.tmp"
+    tmp.write_text(json.dumps(manifest, indent=1))
+    tmp.replace(root / MANIFEST)
+    return manifest
