@@ -22,7 +22,9 @@ $(VENV)/.installed: pyproject.toml
 
 install: $(VENV)/.installed ## Create .venv with torch (CPU) and gfpas + dev tools
 
-run: install ## Main job: the engine's noise x estimator sweep (PRESET=smoke|quick|paper)
+run: install ## Main job so far: demonstrations, the expert's bar, the engine's sweep (PRESET=smoke|quick|paper)
+	$(PY) -m gfpas task=collect preset=$(PRESET)
+	$(PY) -m gfpas task=expert_eval preset=$(PRESET)
 	$(PY) -m gfpas +experiment=es_noise_compare preset=$(PRESET) hydra/launcher=local -m
 
 test: install ## Fast tests (what CI runs); skips tests marked slow
@@ -49,9 +51,10 @@ ui: install ## MLflow UI over the project's store, on http://127.0.0.1:5000
 bench: install ## Benchmarks, each printing ratios measured side by side in one run
 	$(PY) benchmarks/es_engine.py
 	$(PY) benchmarks/es_backends.py
+	$(PY) benchmarks/driving_env.py
 
 metrics-doc: install ## Regenerate docs/metrics.md from gfpas.tracking.metrics
 	$(PY) -m gfpas.tracking.metrics > docs/metrics.md
 
 clean: ## Remove run outputs (keeps mlflow.db and mlartifacts/)
-	rm -rf outputs multirun/*/ state
+	rm -rf outputs multirun/*/ state data

@@ -39,6 +39,12 @@ class EgoVehicle(IDMVehicle):
         if action:
             Vehicle.act(self, action)
 
+    def step(self, dt: float) -> None:
+        super().step(dt)
+        # highway-env's speed_range only corrects a negative speed on the next substep; braking
+        # to a stop must not roll the car backwards even for one.
+        self.speed = max(self.speed, 0.0)
+
 
 class _NoObservation(ObservationType):
     """highway-env observes after every step; the camera replaces that work here."""

@@ -88,7 +88,9 @@ class LaneViolationTracker:
     def update(self, position: LanePosition, dt: float) -> tuple[bool, bool]:
         """(in violation now, a new violation event started this step)."""
         self.straddle_s = self.straddle_s + dt if position.crosses_dashed else 0.0
-        violating = position.crosses_solid or self.straddle_s > self.rules.max_straddle_s
+        # The tolerance keeps summed float step lengths (0.2 · 15 = 3.0000000000000004) exact.
+        straddled_too_long = self.straddle_s > self.rules.max_straddle_s + 1e-9
+        violating = position.crosses_solid or straddled_too_long
         started = violating and not self.violating
         self.violating = violating
         return violating, started

@@ -1,0 +1,64 @@
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import gfpas.driving  # noqa: F401  (registers gfpas/Drive-v0)
+from gfpas.driving.camera import EGO, TRAFFIC
+from tests.driving_helpers import clear_traffic, make_env, place
+
+
+def test_registered_env_gives_paper_sized_uint8_frames():
+    env = gym.make("gfpas/Drive-v0")
+    observation, info = env.reset(seed=0)
+    assert observation.shape == (66, 200, 3) and observation.dtype == np.uint8
+    assert env.observation_space.contains(observation)
+    assert info["road"] in ("highway", "rural")
+    observation, *_ = env.step(env.action_space.sample())
+    assert observation.shape == (66, 200, 3)
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.4, -0.7, 2.0])
+def test_the_view_turns_with_the_heading(heading):
+    env = make_env()
+    env.reset(seed=1)
+    clear_traffic(env, keep=1)
+    ego, car = env.road.vehicles
+    ego.heading = heading
+    forward = np.array([np.cos(heading), np.sin(heading)])
+    car.heading = heading
+    car.position = ego.position + 15.0 * forward  # 15 m straight ahead of the ego
+    frame = env.render_clean()
+    spec = env.camera.spec
+    ahead_px = spec.ego_x + round(15.0 * spec.pixels_per_meter)
+    # Forward is to the right of the frame whatever the heading: the car sits there...
+    assert tuple(frame[spec.height // 2, ahead_px]) == TRAFFIC
+    assert tuple(frame[spec.height // 2, spec.ego_x]) == EGO
+    # ...and not where a world-aligned view would have put it.
+    if abs(heading) > 0.3:
+        world_u = spec.ego_x + round(15.0 * np.cos(heading) * spec.pixels_per_meter)
+        world_v = spec.height // 2 + round(15.0 * np.sin(heading) * spec.pixels_per_meter)
+        if 0 <= world_u < spec.width and 0 <= world_v < spec.height:
+            assert tuple(frame[world_v, world_u]) != TRAFFIC
+
+
+def test_markings_are_drawn_on_both_roads():
+    for road in ("highway", "rural"):
+        env = make_env(road)
+        env.reset(seed=2)
+        frame = env.render_clean()
+        white = np.all(frame > 200, axis=2)
+        assert white.sum() > 50, road
+
+
+def test_crashed_cars_turn_red():
+    env = make_env()
+    env.reset(seed=3)
+    clear_traffic(env, keep=1)
+    car = env.road.vehicles[1]
+    place(env, car, env.ego.lane_index, env.ego.lane.local_coordinates(env.ego.position)[0] + 10)
+    car.crashed = True
+    frame = env.render_clean()
+    spec = env.camera.spec
+    assert tuple(frame[spec.height // 2, spec.ego_x + 40]) == (220, 40, 40)
