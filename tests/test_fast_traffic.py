@@ -7,7 +7,7 @@ import pytest
 from highway_env.road.road import Road
 
 from gfpas.driving.fast_traffic import FastRoad
-from tests.driving_helpers import make_env
+from tests.driving_helpers import make_env, place
 
 
 def trajectory(road: str, fast: bool, seed: int, steps: int):
@@ -56,3 +56,29 @@ def test_neighbours_and_closest_lanes_match_stock_for_every_vehicle_and_lane(roa
         assert closest == type(fast_road.network).__mro__[1].get_closest_lane_index(
             fast_road.network, vehicle.position, vehicle.heading
         )
+
+
+def test_collisions_in_a_crowded_scene_match_stock():
+    # Cars packed a few metres apart across lanes, some overlapping: every collision branch
+    # (the radius pre-check, the axis pre-check, the polygon test) is exercised.
+    envs = [make_env("highway", fast_traffic=fast) for fast in (True, False)]
+    rng = np.random.default_rng(0)
+    layout = [
+        (int(rng.integers(4)), rng.uniform(0, 40), rng.uniform(-1.5, 1.5), rng.uniform(0.3, 0.6))
+        for _ in range(12)
+    ]
+    for env in envs:
+        env.reset(seed=9)
+        vehicles = env.road.vehicles[1:13]
+        for vehicle, (lane, s, lateral, turn) in zip(vehicles, layout, strict=True):
+            place(env, vehicle, ("0", "1", lane), 500.0 + s, lateral=lateral, speed=20.0)
+            vehicle.heading += turn * (lateral / 1.5)
+    for _ in range(5):
+        states = []
+        for env in envs:
+            env.step(np.array([0.0, 0.5, 0.0]))
+            states.append(
+                np.array([[*v.position, v.heading, v.speed, v.crashed] for v in env.road.vehicles])
+            )
+        assert np.array_equal(*states)
+    assert sum(v.crashed for v in envs[0].road.vehicles) >= 2

@@ -92,9 +92,10 @@ class EgoCamera:
                     )
         if markings:
             cv2.polylines(frame, markings, False, MARKING, 1, cv2.LINE_AA, _SHIFT)
-        for vehicle in road.vehicles:
-            if np.linalg.norm(vehicle.position - origin) > reach + vehicle.LENGTH:
-                continue
+        positions = np.array([v.position for v in road.vehicles], dtype=float).reshape(-1, 2)
+        offsets = positions - origin
+        visible = np.hypot(offsets[:, 0], offsets[:, 1]) <= reach + 5.0
+        for vehicle in (v for v, seen in zip(road.vehicles, visible, strict=True) if seen):
             color = CRASHED if vehicle.crashed else EGO if vehicle is ego else TRAFFIC
             cv2.fillPoly(frame, [self._body(vehicle, origin, heading)], color, cv2.LINE_AA, _SHIFT)
         return frame

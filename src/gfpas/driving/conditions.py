@@ -32,14 +32,15 @@ Effect = Callable[[np.ndarray, np.random.Generator, CameraSpec], np.ndarray]
 
 
 def _tone(gain: float, contrast: float, saturation: float, tint=(1.0, 1.0, 1.0)) -> Effect:
-    tint_arr = np.array(tint, dtype=np.float32)
+    """Saturation about the pixel's grey, contrast about mid-grey, then a tinted gain: one
+    affine map of the RGB vector, applied by cv2.transform."""
+    mix = saturation * np.eye(3) + (1 - saturation) / 3 * np.ones((3, 3))
+    scale = gain * np.diag(tint)
+    matrix = np.hstack([scale @ (contrast * mix), scale @ np.full((3, 1), 128 * (1 - contrast))])
+    matrix = matrix.astype(np.float32)
 
     def apply(frame, rng, spec):
-        f = frame.astype(np.float32)
-        grey = f.mean(axis=2, keepdims=True)
-        f = grey + saturation * (f - grey)
-        f = 128.0 + contrast * (f - 128.0)
-        return f * (gain * tint_arr)
+        return cv2.transform(np.asarray(frame, dtype=np.float32), matrix)
 
     return apply
 

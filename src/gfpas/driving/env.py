@@ -25,7 +25,7 @@ from gfpas.driving.actions import MAX_ACCELERATION, MAX_STEERING, from_vehicle_c
 from gfpas.driving.camera import CameraSpec, EgoCamera
 from gfpas.driving.conditions import apply_condition
 from gfpas.driving.domains import DomainConfig, RoadConfig
-from gfpas.driving.fast_traffic import FastRoad
+from gfpas.driving.fast_traffic import FastIDMVehicle, FastRoad
 from gfpas.driving.safety import LaneRules, LaneViolationTracker, lane_position, step_reward
 
 MAX_SPEED = 40.0
@@ -141,7 +141,8 @@ class _Core(AbstractEnv):
                     break
             else:
                 continue  # the road is full: fewer vehicles than asked for
-            vehicle = IDMVehicle.make_on_lane(road, index, s, speed=0.0)
+            traffic_class = FastIDMVehicle if self.fast else IDMVehicle
+            vehicle = traffic_class.make_on_lane(road, index, s, speed=0.0)
             vehicle.speed = cfg.target_speed * rng.uniform(0.6, 0.9)
             vehicle.target_speed = cfg.target_speed * rng.uniform(0.8, 1.0)
             vehicle.randomize_behavior()

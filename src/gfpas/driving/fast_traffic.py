@@ -16,8 +16,12 @@ from __future__ import annotations
 import bisect
 
 import numpy as np
+from highway_env import utils
 from highway_env.road.lane import AbstractLane, CircularLane, SineLane, StraightLane
 from highway_env.road.road import LaneIndex, Road, RoadNetwork
+from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.controller import ControlledVehicle
+from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Landmark
 
 _EPS = 1e-6
@@ -44,6 +48,103 @@ def lane_coordinates(
             lane.radius - r
         )
     return None
+
+
+def _clip(x, low, high):
+    """np.clip for one scalar, without numpy's per-call overhead (the same value, NaN too)."""
+    return min(max(x, low), high)
+
+
+class FastIDMVehicle(IDMVehicle):
+    """highway-env's IDMVehicle with scalar clips instead of np.clip, and its closest-lane
+    update batched by FastRoad.step; nothing else changed.
+
+    `act`, `acceleration` and `steering_control` are highway-env 1.12's (MIT licence), line for
+    line, but for np.clip → _clip: numpy's scalar clip costs microseconds a call, and traffic
+    makes hundreds of them a step.
+    """
+
+    def on_state_update(self) -> None:
+        # A vehicle's step reads only its own state, so its lane can be found after every
+        # vehicle has stepped, for all of them in one vectorised search.
+        pending = getattr(self.road, "pending_lane_updates", None)
+        if pending is None:
+            super().on_state_update()
+        else:
+            pending.append(self)
+
+    def act(self, action: dict | str | None = None):
+        if self.crashed:
+            return
+        action = {}
+        self.follow_road()
+        if self.enable_lane_change:
+            self.change_lane_policy()
+        action["steering"] = self.steering_control(self.target_lane_index)
+        action["steering"] = _clip(
+            action["steering"], -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE
+        )
+        front_vehicle, rear_vehicle = self.road.neighbour_vehicles(self, self.lane_index)
+        action["acceleration"] = self.acceleration(
+            ego_vehicle=self, front_vehicle=front_vehicle, rear_vehicle=rear_vehicle
+        )
+        if self.lane_index != self.target_lane_index:
+            front_vehicle, rear_vehicle = self.road.neighbour_vehicles(
+                self, self.target_lane_index
+            )
+            target_idm_acceleration = self.acceleration(
+                ego_vehicle=self, front_vehicle=front_vehicle, rear_vehicle=rear_vehicle
+            )
+            action["acceleration"] = min(action["acceleration"], target_idm_acceleration)
+        action["acceleration"] = _clip(action["acceleration"], -self.ACC_MAX, self.ACC_MAX)
+        Vehicle.act(self, action)
+
+    def acceleration(
+        self,
+        ego_vehicle: ControlledVehicle,
+        front_vehicle: Vehicle = None,
+        rear_vehicle: Vehicle = None,
+    ) -> float:
+        if not ego_vehicle or not isinstance(ego_vehicle, Vehicle):
+            return 0
+        ego_target_speed = getattr(ego_vehicle, "target_speed", 0)
+        if ego_vehicle.lane and ego_vehicle.lane.speed_limit is not None:
+            ego_target_speed = _clip(ego_target_speed, 0, ego_vehicle.lane.speed_limit)
+        acceleration = self.COMFORT_ACC_MAX * (
+            1
+            - np.power(
+                max(ego_vehicle.speed, 0) / abs(utils.not_zero(ego_target_speed)),
+                self.DELTA,
+            )
+        )
+        if front_vehicle:
+            d = ego_vehicle.lane_distance_to(front_vehicle)
+            acceleration -= self.COMFORT_ACC_MAX * np.power(
+                self.desired_gap(ego_vehicle, front_vehicle) / utils.not_zero(d), 2
+            )
+        return acceleration
+
+    def steering_control(self, target_lane_index: LaneIndex) -> float:
+        target_lane = self.road.network.get_lane(target_lane_index)
+        lane_coords = target_lane.local_coordinates(self.position)
+        lane_next_coords = lane_coords[0] + self.speed * self.TAU_PURSUIT
+        lane_future_heading = target_lane.heading_at(lane_next_coords)
+        lateral_speed_command = -self.KP_LATERAL * lane_coords[1]
+        heading_command = np.arcsin(
+            _clip(lateral_speed_command / utils.not_zero(self.speed), -1, 1)
+        )
+        heading_ref = lane_future_heading + _clip(heading_command, -np.pi / 4, np.pi / 4)
+        heading_rate_command = self.KP_HEADING * utils.wrap_to_pi(heading_ref - self.heading)
+        slip_angle = np.arcsin(
+            _clip(
+                self.LENGTH / 2 / utils.not_zero(self.speed) * heading_rate_command,
+                -1,
+                1,
+            )
+        )
+        steering_angle = np.arctan(2 * np.tan(slip_angle))
+        steering_angle = _clip(steering_angle, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE)
+        return float(steering_angle)
 
 
 class FastRoadNetwork(RoadNetwork):
@@ -94,34 +195,44 @@ class FastRoadNetwork(RoadNetwork):
     def get_closest_lane_index(
         self, position: np.ndarray, heading: float | None = None
     ) -> LaneIndex:
-        indexes, lanes, groups = self._lane_table()
         if heading is None:
             return super().get_closest_lane_index(position, heading)
-        distances = np.empty(len(lanes))
+        return self.closest_lane_indexes(np.reshape(position, (1, 2)), np.array([heading]))[0]
+
+    def closest_lane_indexes(self, positions: np.ndarray, headings: np.ndarray) -> list:
+        """`get_closest_lane_index` for many (position, heading) pairs at once."""
+        indexes, lanes, groups = self._lane_table()
+        distances = np.empty((len(positions), len(lanes)))
+        heading = headings[:, None]
         idx, start, direction, lateral_dir, length, lane_heading = groups["straight"]
         if idx.size:
-            delta = position - start
-            s = delta[:, 0] * direction[:, 0] + delta[:, 1] * direction[:, 1]
-            r = delta[:, 0] * lateral_dir[:, 0] + delta[:, 1] * lateral_dir[:, 1]
+            delta = positions[:, None, :] - start[None]
+            s = delta[..., 0] * direction[:, 0] + delta[..., 1] * direction[:, 1]
+            r = delta[..., 0] * lateral_dir[:, 0] + delta[..., 1] * lateral_dir[:, 1]
             angle = np.abs((heading - lane_heading + np.pi) % (2 * np.pi) - np.pi)
-            distances[idx] = np.abs(r) + np.maximum(s - length, 0) + np.maximum(-s, 0) + angle
+            distances[:, idx] = np.abs(r) + np.maximum(s - length, 0) + np.maximum(-s, 0) + angle
         idx, center, radius, start_phase, sign, length = groups["circular"]
         if idx.size:
-            delta = position - center
-            phi = np.arctan2(delta[:, 1], delta[:, 0])
+            delta = positions[:, None, :] - center[None]
+            phi = np.arctan2(delta[..., 1], delta[..., 0])
             phi = start_phase + ((phi - start_phase + np.pi) % (2 * np.pi) - np.pi)
             s = sign * (phi - start_phase) * radius
-            r = sign * (radius - np.sqrt(delta[:, 0] ** 2 + delta[:, 1] ** 2))
+            r = sign * (radius - np.sqrt(delta[..., 0] ** 2 + delta[..., 1] ** 2))
             lane_heading = sign * s / radius + start_phase + np.pi / 2 * sign
             angle = np.abs((heading - lane_heading + np.pi) % (2 * np.pi) - np.pi)
-            distances[idx] = np.abs(r) + np.maximum(s - length, 0) + np.maximum(-s, 0) + angle
+            distances[:, idx] = np.abs(r) + np.maximum(s - length, 0) + np.maximum(-s, 0) + angle
         for i in groups["other"]:
-            distances[i] = lanes[i].distance_with_heading(position, heading)
-        near = np.flatnonzero(distances <= distances.min() + _EPS)
-        if near.size == 1:
-            return indexes[int(near[0])]
-        exact = [lanes[i].distance_with_heading(position, heading) for i in near]
-        return indexes[int(near[int(np.argmin(exact))])]
+            for p in range(len(positions)):
+                distances[p, i] = lanes[i].distance_with_heading(positions[p], headings[p])
+        best = distances.min(axis=1, keepdims=True)
+        near = distances <= best + _EPS
+        chosen = np.argmax(near, axis=1).tolist()
+        # A near-tie (e.g. at the join of two lane segments) is decided by the stock code.
+        for p in np.flatnonzero(near.sum(axis=1) > 1):
+            candidates = np.flatnonzero(near[p])
+            exact = [lanes[i].distance_with_heading(positions[p], headings[p]) for i in candidates]
+            chosen[p] = int(candidates[int(np.argmin(exact))])
+        return [indexes[i] for i in chosen]
 
 
 class _MemoisedCoordinates:
@@ -158,6 +269,7 @@ class FastRoad(Road):
                     self._memos.append(memo)
         # Keyed by id(lane): the coordinates of every road user in that lane, this substep.
         self._coordinates: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
+        self.pending_lane_updates: list | None = None
         self._tables: dict[LaneIndex, tuple | None] = {}
         self._others: list | None = None
 
@@ -177,10 +289,29 @@ class FastRoad(Road):
         return self._others
 
     def step(self, dt: float) -> None:
-        for vehicle in self.vehicles:
-            vehicle.step(dt)
+        self.pending_lane_updates = []
+        try:
+            for vehicle in self.vehicles:
+                vehicle.step(dt)
+        finally:
+            pending, self.pending_lane_updates = self.pending_lane_updates, None
+        self._update_lanes(pending)
         self.invalidate()
         self._handle_collisions(dt)
+
+    def _update_lanes(self, vehicles: list) -> None:
+        """The rest of Vehicle.on_state_update, for the vehicles that deferred it."""
+        if not vehicles:
+            return
+        positions = np.array([v.position for v in vehicles], dtype=float)
+        headings = np.array([v.heading for v in vehicles], dtype=float)
+        for vehicle, index in zip(
+            vehicles, self.network.closest_lane_indexes(positions, headings), strict=True
+        ):
+            vehicle.lane_index = index
+            vehicle.lane = self.network.get_lane(index)
+            if self.record_history:
+                vehicle.history.appendleft(vehicle.create_from(vehicle))
 
     def _handle_collisions(self, dt: float) -> None:
         vehicles = self.vehicles
@@ -189,16 +320,47 @@ class FastRoad(Road):
         positions = np.array([v.position for v in vehicles], dtype=float)
         diagonal = np.array([v.diagonal for v in vehicles], dtype=float)
         speed = np.array([v.speed for v in vehicles], dtype=float)
-        gaps = positions[:, None, :] - positions[None, :, :]
+        gaps = positions[None, :, :] - positions[:, None, :]
         distance = np.sqrt(gaps[..., 0] ** 2 + gaps[..., 1] ** 2)
         # _is_colliding's own early exit, with a margin: pairs near the radius go to stock code.
         reach = (diagonal[:, None] + diagonal[None, :]) / 2 + speed[:, None] * dt
-        maybe = np.triu(distance <= reach + _EPS, k=1)
+        first, second = np.nonzero(np.triu(distance <= reach + _EPS, k=1))
+        if first.size:
+            keep = ~self._surely_apart(vehicles, first, second, gaps[first, second], dt)
+            first, second = first[keep], second[keep]
+        pairs: dict[int, list[int]] = {}
+        for i, j in zip(first.tolist(), second.tolist(), strict=True):
+            pairs.setdefault(i, []).append(j)
         for i, vehicle in enumerate(vehicles):
-            for j in np.flatnonzero(maybe[i]):
+            for j in pairs.get(i, ()):
                 vehicle.handle_collisions(vehicles[j], dt)
             for other in self.objects:
                 vehicle.handle_collisions(other, dt)
+
+    @staticmethod
+    def _surely_apart(vehicles, first, second, gap, dt: float) -> np.ndarray:
+        """Pairs that a separating axis (either car's heading or its normal) keeps apart by
+        more than a margin, now and after both move by velocity·dt: stock code's polygon test
+        finds no intersection for them, so it can be skipped."""
+        heading = np.array([v.heading for v in vehicles])
+        half_length = np.array([v.LENGTH / 2 for v in vehicles])
+        half_width = np.array([v.WIDTH / 2 for v in vehicles])
+        velocity = np.array([v.velocity for v in vehicles], dtype=float).reshape(-1, 2) * dt
+        forward = np.stack([np.cos(heading), np.sin(heading)], axis=1)
+        normal = np.stack([-forward[:, 1], forward[:, 0]], axis=1)
+        axes = np.stack([forward[first], normal[first], forward[second], normal[second]], axis=1)
+
+        def extent(index):
+            along = np.abs(np.einsum("pk,pak->pa", forward[index], axes))
+            across = np.abs(np.einsum("pk,pak->pa", normal[index], axes))
+            return half_length[index, None] * along + half_width[index, None] * across
+
+        separation = np.abs(np.einsum("pk,pak->pa", gap, axes))
+        sweep = np.abs(np.einsum("pk,pak->pa", velocity[first], axes)) + np.abs(
+            np.einsum("pk,pak->pa", velocity[second], axes)
+        )
+        clearance = separation - extent(first) - extent(second) - sweep
+        return np.any(clearance > 0.05, axis=1)
 
     def _search_lanes(self, lane_index: LaneIndex, lane: AbstractLane) -> list:
         """The (lane, offset) pairs stock `neighbour_vehicles` searches, in its order."""
