@@ -89,9 +89,7 @@ class FastIDMVehicle(IDMVehicle):
             ego_vehicle=self, front_vehicle=front_vehicle, rear_vehicle=rear_vehicle
         )
         if self.lane_index != self.target_lane_index:
-            front_vehicle, rear_vehicle = self.road.neighbour_vehicles(
-                self, self.target_lane_index
-            )
+            front_vehicle, rear_vehicle = self.road.neighbour_vehicles(self, self.target_lane_index)
             target_idm_acceleration = self.acceleration(
                 ego_vehicle=self, front_vehicle=front_vehicle, rear_vehicle=rear_vehicle
             )
