@@ -95,9 +95,12 @@ class EgoCamera:
         positions = np.array([v.position for v in road.vehicles], dtype=float).reshape(-1, 2)
         offsets = positions - origin
         visible = np.hypot(offsets[:, 0], offsets[:, 1]) <= reach + 5.0
-        for vehicle in (v for v, seen in zip(road.vehicles, visible, strict=True) if seen):
-            color = CRASHED if vehicle.crashed else EGO if vehicle is ego else TRAFFIC
-            cv2.fillPoly(frame, [self._body(vehicle, origin, heading)], color, cv2.LINE_AA, _SHIFT)
+        shown = [v for v, seen in zip(road.vehicles, visible, strict=True) if seen]
+        if shown:
+            bodies = self._bodies(shown, origin, heading)
+            for vehicle, body in zip(shown, bodies, strict=True):
+                color = CRASHED if vehicle.crashed else EGO if vehicle is ego else TRAFFIC
+                cv2.fillPoly(frame, [body], color, cv2.LINE_AA, _SHIFT)
         return frame
 
     def _visible_lanes(self, road, origin: np.ndarray, reach: float):
@@ -124,12 +127,18 @@ class EgoCamera:
         pixels = self._to_pixels(lane_points(lane, s, lateral), origin, heading)
         return list(pixels.reshape(-1, 3, 2))
 
-    def _body(self, vehicle, origin, heading) -> np.ndarray:
-        half_l, half_w = vehicle.LENGTH / 2, vehicle.WIDTH / 2
-        c, s = np.cos(vehicle.heading), np.sin(vehicle.heading)
-        forward, left = np.array([c, s]), np.array([-s, c])
-        corners = [
-            vehicle.position + fx * half_l * forward + fy * half_w * left
-            for fx, fy in ((1, 1), (1, -1), (-1, -1), (-1, 1))
-        ]
-        return self._to_pixels(np.array(corners), origin, heading)
+    def _bodies(self, vehicles: list, origin, heading) -> np.ndarray:
+        """Pixel corners (V, 4, 2) of the vehicles' rectangles."""
+        centre = np.array([v.position for v in vehicles], dtype=float)
+        yaw = np.array([v.heading for v in vehicles], dtype=float)
+        half_l = np.array([v.LENGTH / 2 for v in vehicles])[:, None, None]
+        half_w = np.array([v.WIDTH / 2 for v in vehicles])[:, None, None]
+        forward = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)[:, None, :]
+        left = np.stack([-np.sin(yaw), np.cos(yaw)], axis=1)[:, None, :]
+        signs = np.array([(1, 1), (1, -1), (-1, -1), (-1, 1)], dtype=float)
+        corners = (
+            centre[:, None, :]
+            + signs[None, :, :1] * half_l * forward
+            + signs[None, :, 1:] * half_w * left
+        )
+        return self._to_pixels(corners.reshape(-1, 2), origin, heading).reshape(-1, 4, 2)
