@@ -6,6 +6,8 @@ defaults:
   - optimizer: laplace
   - preset: quick
   - domain: source
+  - model: bojarski
+  - search_space: paper
   - override hydra/job_logging: gfpas
   - _self_
 

@@ -74,7 +74,8 @@ def test_collection_writes_memory_mappable_splits_without_leakage(make_cfg, stor
 
 def test_a_killed_collection_resumes_to_the_same_dataset(tmp_path, make_cfg):
     args = [*SMALL, "task.train_episodes=6", "task.episodes_per_shard=1", "task.workers=1"]
-    root = dataset_dir(make_cfg(*args))
+    cfg = make_cfg(*args)
+    root = dataset_dir(cfg.task, cfg.seed, cfg.paths.data_dir)
     env = {**os.environ, "GFPAS_ROOT": str(tmp_path)}
     env.pop("MLFLOW_TRACKING_URI", None)
     command = [sys.executable, "-m", "gfpas", *args]

@@ -11,3 +11,5 @@ collect_val_episodes: 110
 collect_test_episodes: 110
 collect_episode_s: 300.0
 expert_eval_episodes: 500
+bc_epochs: 20
+bc_eval_episodes: 50

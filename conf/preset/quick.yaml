@@ -11,3 +11,5 @@ collect_val_episodes: 8
 collect_test_episodes: 12
 collect_episode_s: 40.0
 expert_eval_episodes: 50
+bc_epochs: 20
+bc_eval_episodes: 10

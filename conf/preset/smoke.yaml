@@ -11,3 +11,5 @@ collect_val_episodes: 1
 collect_test_episodes: 1
 collect_episode_s: 4.0
 expert_eval_episodes: 4
+bc_epochs: 2
+bc_eval_episodes: 1

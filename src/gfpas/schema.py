@@ -16,7 +16,12 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from gfpas.driving.domains import DomainConfig
 from gfpas.es.config import OptimizerConfig
+from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
+from gfpas.models.builder import parameter_count
+from gfpas.models.space import SearchSpace
+from gfpas.tasks.bc import BcTaskConfig
 from gfpas.tasks.collect import CollectTaskConfig
+from gfpas.tasks.describe import DescribeTaskConfig
 from gfpas.tasks.es_bench import EsBenchTaskConfig
 from gfpas.tasks.expert_eval import ExpertEvalTaskConfig
 
@@ -68,6 +73,8 @@ class PresetConfig:
     collect_test_episodes: int = MISSING
     collect_episode_s: float = MISSING
     expert_eval_episodes: int = MISSING
+    bc_epochs: int = MISSING
+    bc_eval_episodes: int = MISSING
 
     def __post_init__(self) -> None:
         for key in ("es_iterations", "es_dim", "collect_episode_s", "expert_eval_episodes"):
@@ -78,12 +85,28 @@ class PresetConfig:
 
 
 @dataclass
+class ModelConfig:
+    """A `model/` config: an ArchSpec with a name, and the search space it must lie in."""
+
+    name: str = MISSING
+    search_space: str | None = None
+    conv: list[ConvLayer] = field(default_factory=list)
+    fc: list[FcLayer] = field(default_factory=list)
+    outputs: int = 3
+
+    def spec(self) -> ArchSpec:
+        return ArchSpec(conv=list(self.conv), fc=list(self.fc), outputs=self.outputs)
+
+
+@dataclass
 class Config:
     task: Any = MISSING
     optimizer: OptimizerConfig = MISSING
     preset: PresetConfig = MISSING
     # The domain that single-domain tasks (expert_eval, evaluate, adapt) drive in.
     domain: DomainConfig = MISSING
+    model: ModelConfig = MISSING
+    search_space: SearchSpace = MISSING
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     paths: PathsConfig = field(default_factory=PathsConfig)
@@ -97,6 +120,8 @@ TASK_SCHEMAS: dict[str, type] = {
     "es_bench": EsBenchTaskConfig,
     "collect": CollectTaskConfig,
     "expert_eval": ExpertEvalTaskConfig,
+    "describe": DescribeTaskConfig,
+    "bc": BcTaskConfig,
 }
 
 
@@ -107,10 +132,27 @@ def register() -> None:
     cs.store(group="schema", name="optimizer", node=OptimizerConfig)
     cs.store(group="schema", name="preset", node=PresetConfig)
     cs.store(group="schema", name="domain", node=DomainConfig)
+    cs.store(group="schema", name="model", node=ModelConfig)
+    cs.store(group="schema", name="search_space", node=SearchSpace)
     for name, schema in TASK_SCHEMAS.items():
         cs.store(group="schema", name=name, node=schema)
 
 
 def validate(cfg: DictConfig) -> Config:
-    """Build the typed config, running every range check; raises ValueError naming the key."""
-    return OmegaConf.to_object(cfg)
+    """Build the typed config, running every range check; raises ValueError naming the key.
+
+    The model must build on the paper's input (no collapsing feature map) and, if it names a
+    search space, lie inside the selected one.
+    """
+    typed = OmegaConf.to_object(cfg)
+    spec = typed.model.spec()
+    parameter_count(spec)  # ArchitectureError, with the layer and shapes, before any work
+    if typed.model.search_space is not None:
+        if typed.model.search_space != typed.search_space.name:
+            raise ValueError(
+                f"model={typed.model.name} lies in search space {typed.model.search_space!r} but "
+                f"search_space={typed.search_space.name!r} is selected: pick "
+                f"search_space={typed.model.search_space}"
+            )
+        spec.validate(typed.search_space)
+    return typed

@@ -7,12 +7,14 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from gfpas.tasks import collect, es_bench, expert_eval
+from gfpas.tasks import bc, collect, describe, es_bench, expert_eval
 
 TASKS: dict[str, Callable[[DictConfig], Any]] = {
     "es_bench": es_bench.run,
     "collect": collect.run,
     "expert_eval": expert_eval.run,
+    "describe": describe.run,
+    "bc": bc.run,
 }
 
 

@@ -83,12 +83,6 @@ def dataset_identity(task: DictConfig, seed: int) -> dict[str, Any]:
     return {"seed": seed, **{k: tree[k] for k in keys}}
 
 
-def dataset_dir(cfg: DictConfig) -> Path:
-    identity = json.dumps(dataset_identity(cfg.task, cfg.seed), sort_keys=True)
-    digest = hashlib.sha256(identity.encode()).hexdigest()[:12]
-    return Path(cfg.paths.data_dir) / "demos" / digest
-
-
 def plan_shards(task: DictConfig, seed: int) -> list[dict[str, Any]]:
     counts = {"train": task.train_episodes, "val": task.val_episodes, "test": task.test_episodes}
     per_shard = task.episodes_per_shard
@@ -167,14 +161,23 @@ def sample_grid(task: DictConfig, seed: int, samples: int) -> np.ndarray:
     return condition_grid(frames)
 
 
-def run(cfg: DictConfig) -> dict[str, Any]:
-    task = cfg.task
-    root = dataset_dir(cfg)
+def dataset_dir(task: DictConfig, seed: int, data_dir: str | Path) -> Path:
+    """Where the dataset that `task` (a collect config) describes lives: keyed by its identity."""
+    identity = json.dumps(dataset_identity(task, seed), sort_keys=True)
+    digest = hashlib.sha256(identity.encode()).hexdigest()[:12]
+    return Path(data_dir) / "demos" / digest
+
+
+def build_dataset(
+    task: DictConfig, seed: int, data_dir: str | Path, progress_every_s: float = 5.0
+) -> dict:
+    """Collect the shards `task` describes that are not on disk yet; returns a summary."""
+    root = dataset_dir(task, seed, data_dir)
     root.mkdir(parents=True, exist_ok=True)
     removed = remove_partial_shards(root)
     if removed:
         log.info("removed %d half-written shard(s) left by an interrupted collection", removed)
-    jobs = plan_shards(task, cfg.seed)
+    jobs = plan_shards(task, seed)
     domains = {"source": _domain(task, "source"), "target": _domain(task, "target")}
     records: dict[int, dict] = {}
     todo = []
@@ -192,35 +195,33 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         len(records),
         len(todo),
     )
-    with tracked_run(cfg, run_name=f"collect-{root.name}", tags={"gfpas.dataset": root.name}):
-        started = time.perf_counter()
-        frames_new = 0
-        progress = ProgressLine(
-            len(jobs), "collect shards", every_s=cfg.progress_every_s, start=len(records)
-        )
-        if todo:
-            context = multiprocessing.get_context("spawn")
-            workers = min(task.workers, len(todo))
-            with ProcessPoolExecutor(workers, mp_context=context) as pool:
-                futures = {number: pool.submit(collect_shard, job) for number, job in todo}
-                for number, future in futures.items():
-                    records[number] = future.result()
-                    frames_new += records[number]["frames"]
-                    rate = frames_new / (time.perf_counter() - started)
-                    progress.update(len(records), frames_per_s=rate)
-        elapsed = time.perf_counter() - started
-        manifest = _write_manifest(root, cfg, jobs, records)
-        grid = sample_grid(task, cfg.seed, task.grid_samples)
-        grid_path = root / "sample_frames.png"
-        cv2.imwrite(str(grid_path), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR))
-        expert = SafetyCounters()
-        crashed = episodes = 0
-        for number, record in records.items():
-            if jobs[number]["split"] != "test":
-                expert.add(SafetyCounters.from_dict(record["safety"]))
-                crashed += record["crashed_episodes"]
-                episodes += len(record["episodes"])
-        metrics = {
+    started = time.perf_counter()
+    frames_new = 0
+    progress = ProgressLine(
+        len(jobs), "collect shards", every_s=progress_every_s, start=len(records)
+    )
+    if todo:
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(min(task.workers, len(todo)), mp_context=context) as pool:
+            futures = {number: pool.submit(collect_shard, job) for number, job in todo}
+            for number, future in futures.items():
+                records[number] = future.result()
+                frames_new += records[number]["frames"]
+                rate = frames_new / (time.perf_counter() - started)
+                progress.update(len(records), frames_per_s=rate)
+    elapsed = time.perf_counter() - started
+    manifest = _write_manifest(root, task, seed, jobs, records)
+    expert = SafetyCounters()
+    crashed = episodes = 0
+    for number, record in records.items():
+        if jobs[number]["split"] != "test":
+            expert.add(SafetyCounters.from_dict(record["safety"]))
+            crashed += record["crashed_episodes"]
+            episodes += len(record["episodes"])
+    log.info("collected %s: %s", root, json.dumps(manifest["frames"]))
+    return {
+        "root": root,
+        "metrics": {
             "collect/frames": manifest["frames"]["total"],
             "collect/frames_collected": frames_new,
             "collect/frames_per_s": frames_new / elapsed if frames_new else 0.0,
@@ -229,16 +230,39 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             "collect/expert_crash_free_pct": 100.0 * (episodes - crashed) / max(episodes, 1),
             "collect/expert_lane_violations_per_km": expert.per_km(expert.lane_violations),
             "collect/expert_km": expert.km,
-        }
-        log_metrics(metrics)
+        },
+    }
+
+
+def ensure_dataset(
+    task: DictConfig, seed: int, data_dir: str | Path, progress_every_s: float = 5.0
+) -> Path:
+    """The dataset `task` describes, collected first if it is not complete on disk."""
+    root = dataset_dir(task, seed, data_dir)
+    if not (root / MANIFEST).exists():
+        log.info(
+            "demonstrations %s are not on disk yet: collecting them (task=collect) first", root
+        )
+        build_dataset(task, seed, data_dir, progress_every_s)
+    return root
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    task = cfg.task
+    root = dataset_dir(task, cfg.seed, cfg.paths.data_dir)
+    with tracked_run(cfg, run_name=f"collect-{root.name}", tags={"gfpas.dataset": root.name}):
+        summary = build_dataset(task, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
+        grid = sample_grid(task, cfg.seed, task.grid_samples)
+        grid_path = root / "sample_frames.png"
+        cv2.imwrite(str(grid_path), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR))
+        log_metrics(summary["metrics"])
         if mlflow.active_run() is not None:
             mlflow.log_artifact(str(grid_path))
             mlflow.log_artifact(str(root / MANIFEST))
-    log.info("collected %s: %s", root, json.dumps(manifest["frames"]))
-    return {"dataset": str(root), "grid": str(grid_path), **metrics}
+    return {"dataset": str(root), "grid": str(grid_path), **summary["metrics"]}
 
 
-def _write_manifest(root: Path, cfg: DictConfig, jobs: list, records: dict) -> dict:
+def _write_manifest(root: Path, task: DictConfig, seed: int, jobs: list, records: dict) -> dict:
     shards = []
     for number, job in enumerate(jobs):
         record = records[number]
@@ -260,7 +284,7 @@ def _write_manifest(root: Path, cfg: DictConfig, jobs: list, records: dict) -> d
             split: sum(len(s["episodes"]) for s in shards if s["split"] == split)
             for split in SPLITS
         },
-        "identity": dataset_identity(cfg.task, cfg.seed),
+        "identity": dataset_identity(task, seed),
         "roads": list(ROADS),
         "conditions": list(CONDITIONS),
         "labels": ["steering", "throttle", "brake"],

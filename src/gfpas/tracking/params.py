@@ -40,6 +40,11 @@ def resolved_container(cfg: DictConfig) -> dict[str, Any]:
     return OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
 
 
+def digest(tree: Any) -> str:
+    """A stable 12-hex digest of a JSON-able tree."""
+    return hashlib.sha256(json.dumps(tree, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
 def config_hash(cfg: DictConfig, exclude: Iterable[str] = NON_IDENTITY_KEYS) -> str:
     """A stable digest of what a run computes: its resolved config minus where/how it runs."""
     tree = resolved_container(cfg)
@@ -50,4 +55,4 @@ def config_hash(cfg: DictConfig, exclude: Iterable[str] = NON_IDENTITY_KEYS) -> 
             node = node.get(key, {}) if isinstance(node, dict) else {}
         if isinstance(node, dict):
             node.pop(leaf, None)
-    return hashlib.sha256(json.dumps(tree, sort_keys=True).encode()).hexdigest()[:12]
+    return digest(tree)

@@ -1,0 +1,1 @@
+"""Child networks: the search space (paper Table 1), architectures, the builder, BC training."""

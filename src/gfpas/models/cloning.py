@@ -1,0 +1,76 @@
+"""Behavioural cloning: regress (steering, throttle, brake) from frames, one MSE each.
+
+The total loss is their sum (the paper's "total loss"); R1, the reward the architecture search
+maximises, is −(minimum validation total loss over the last 5 epochs).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import lightning as L
+import torch
+from torch import nn
+
+from gfpas.driving.dataset import LABELS
+from gfpas.models.arch import ArchSpec
+from gfpas.models.builder import INPUT_SHAPE, build
+
+
+def r1(validation_losses: Sequence[float], window: int = 5) -> float:
+    """R1 = −min(validation total loss over the last `window` epochs)."""
+    if not validation_losses:
+        raise ValueError("R1 needs at least one epoch of validation losses")
+    return -float(min(validation_losses[-window:]))
+
+
+class BehaviouralCloning(L.LightningModule):
+    def __init__(
+        self,
+        arch: dict,
+        channel_mean: list[float],
+        channel_std: list[float],
+        lr: float = 1e-3,
+        input_shape: tuple[int, int, int] = INPUT_SHAPE,
+    ) -> None:
+        super().__init__()
+        # Plain types only, so checkpoints load with weights_only=True.
+        self.save_hyperparameters()
+        self.spec = ArchSpec.from_dict(arch)
+        self.net = build(self.spec, tuple(input_shape))
+        self.register_buffer(
+            "mean", torch.tensor(channel_mean, dtype=torch.float32).view(1, 3, 1, 1)
+        )
+        self.register_buffer("std", torch.tensor(channel_std, dtype=torch.float32).view(1, 3, 1, 1))
+        self.loss = nn.MSELoss()
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        """uint8 (N, H, W, 3) frames → (N, 3) predictions (steering, throttle, brake)."""
+        x = frames.permute(0, 3, 1, 2).float()
+        return self.net((x - self.mean) / self.std)
+
+    def _losses(self, batch) -> dict[str, torch.Tensor]:
+        frames, labels = batch
+        predictions = self(frames)
+        losses = {name: self.loss(predictions[:, i], labels[:, i]) for i, name in enumerate(LABELS)}
+        losses["total"] = sum(losses.values())
+        return losses
+
+    def _log(self, stage: str, losses: dict[str, torch.Tensor], batch_size: int) -> None:
+        for name, value in losses.items():
+            self.log(f"{stage}_{name}_mse", value, on_step=False, on_epoch=True,
+                     batch_size=batch_size, prog_bar=name == "total")  # fmt: skip
+
+    def training_step(self, batch, batch_index):
+        losses = self._losses(batch)
+        self._log("train", losses, len(batch[0]))
+        return losses["total"]
+
+    def validation_step(self, batch, batch_index):
+        self._log("val", self._losses(batch), len(batch[0]))
+
+    def test_step(self, batch, batch_index):
+        self._log("test", self._losses(batch), len(batch[0]))
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)

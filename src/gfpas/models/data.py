@@ -1,0 +1,73 @@
+"""A LightningDataModule over the memory-mapped demonstration shards."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from gfpas.driving.dataset import DemoSplit
+
+
+class FrameDataset(Dataset):
+    """(uint8 HWC frame, float32 labels) pairs; conversion to float happens in the model, in
+    batches, so loading moves 40 KB a frame and nothing else."""
+
+    def __init__(self, split: DemoSplit) -> None:
+        self.split = split
+
+    def __len__(self) -> int:
+        return len(self.split)
+
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
+        frame, label = self.split[index]
+        return torch.from_numpy(np.array(frame)), torch.from_numpy(
+            np.array(label, dtype=np.float32)
+        )
+
+
+def channel_statistics(split: DemoSplit, samples: int = 2000, seed: int = 0) -> tuple[list, list]:
+    """Per-channel mean and std (0-255 scale) from up to `samples` training frames."""
+    rng = np.random.default_rng(seed)
+    count = min(samples, len(split))
+    picks = np.sort(rng.choice(len(split), size=count, replace=False))
+    frames = np.stack([split[int(i)][0] for i in picks]).astype(np.float64)
+    mean = frames.mean(axis=(0, 1, 2))
+    std = frames.std(axis=(0, 1, 2)) + 1e-3
+    return mean.tolist(), std.tolist()
+
+
+class DemoDataModule(L.LightningDataModule):
+    def __init__(self, root: str | Path, batch_size: int = 64, num_workers: int = 0, seed: int = 0):
+        super().__init__()
+        self.root = Path(root)
+        self.batch_size = batch_size
+        self.num_workers = num_workers
+        self.seed = seed
+        self.splits = {name: DemoSplit(self.root, name) for name in ("train", "val", "test")}
+        for name, split in self.splits.items():
+            if len(split) == 0:
+                raise ValueError(f"dataset {self.root} has no {name} frames: collect more episodes")
+
+    def _loader(self, split: str, shuffle: bool) -> DataLoader:
+        generator = torch.Generator().manual_seed(self.seed)
+        return DataLoader(
+            FrameDataset(self.splits[split]),
+            batch_size=self.batch_size,
+            shuffle=shuffle,
+            num_workers=self.num_workers,
+            generator=generator if shuffle else None,
+            persistent_workers=self.num_workers > 0,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", shuffle=True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", shuffle=False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader("test", shuffle=False)

@@ -1,0 +1,169 @@
+"""task=bc: behavioural cloning of `model` on the demonstrations, then closed-loop driving.
+
+The dataset it needs is built first if it is not on disk (task=collect with `task.data`).
+Per-epoch losses go to the project's MLflow run (no Lightning logger, so no second run);
+checkpoints live in state/bc/<hash of model + task>/ and a killed run resumes from last.ckpt.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from gfpas.driving.env import DriveEnv, as_domain
+from gfpas.driving.rollout import run_episode
+from gfpas.driving.safety import SafetyCounters
+from gfpas.models.arch import ArchSpec
+from gfpas.models.builder import parameter_count
+from gfpas.models.cloning import BehaviouralCloning, r1
+from gfpas.models.data import DemoDataModule, channel_statistics
+from gfpas.tasks.collect import CollectTaskConfig, ensure_dataset, episode_seed
+from gfpas.tracking.metrics import log_metrics
+from gfpas.tracking.params import digest
+from gfpas.tracking.run import tracked_run
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class BcTaskConfig:
+    name: str = "bc"
+    data: CollectTaskConfig = MISSING  # the collect config of the demonstrations it learns from
+    epochs: int = "${preset.bc_epochs}"  # type: ignore[assignment]
+    batch_size: int = 64
+    lr: float = 1.0e-3
+    num_workers: int = 0
+    # Closed-loop check after training: episodes driven by the network in `domain`.
+    eval_episodes: int = "${preset.bc_eval_episodes}"  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        for key in ("epochs", "batch_size"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
+        if self.lr <= 0:
+            raise ValueError(f"task.lr={self.lr!r} is not allowed: must be > 0")
+        for key in ("num_workers", "eval_episodes"):
+            if getattr(self, key) < 0:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 0")
+
+
+class EpochMetrics(Callback):
+    """Sends each epoch's losses to the active MLflow run and keeps the validation history
+    (in the checkpoint, so R1 survives a resume)."""
+
+    def __init__(self) -> None:
+        self.val_total: list[float] = []
+
+    def on_validation_epoch_end(self, trainer, pl_module) -> None:
+        if trainer.sanity_checking:
+            return
+        self.val_total.append(float(trainer.callback_metrics["val_total_mse"]))
+
+    def on_train_epoch_end(self, trainer, pl_module) -> None:
+        metrics = {
+            f"bc/{k}": float(v) for k, v in trainer.callback_metrics.items() if k.endswith("_mse")
+        }
+        log_metrics(metrics, step=trainer.current_epoch)
+
+    def state_dict(self) -> dict:
+        return {"val_total": self.val_total}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.val_total = list(state["val_total"])
+
+
+def network_policy(model: BehaviouralCloning):
+    model.eval()
+
+    def act(observation: np.ndarray, env) -> np.ndarray:
+        with torch.no_grad():
+            return model(torch.from_numpy(np.ascontiguousarray(observation))[None])[0].numpy()
+
+    return act
+
+
+def drive(model: BehaviouralCloning, domain: dict, episodes: int, seed: int) -> dict[str, float]:
+    """Closed-loop: `episodes` driven by the network; the paper warns MSE is not driving."""
+    env = DriveEnv(as_domain(domain))
+    policy = network_policy(model)
+    total, rewards = SafetyCounters(), []
+    for k in range(episodes):
+        episode = run_episode(env, episode_seed(seed, "test", 2_000_000 + k), policy)
+        total.add(episode.counters)
+        rewards.append(episode.reward_pct)
+    return {
+        "bc/eval_episodes": episodes,
+        "bc/eval_crashes": total.crashes,
+        "bc/eval_crashes_per_km": total.per_km(total.crashes),
+        "bc/eval_lane_violations_per_km": total.per_km(total.lane_violations),
+        "bc/eval_km": total.km,
+        "bc/eval_reward_pct": float(np.mean(rewards)),
+    }
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    task = cfg.task
+    spec = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
+    params = parameter_count(spec)
+    root = ensure_dataset(task.data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
+    identity = {"model": spec.to_dict(), "task": OmegaConf.to_container(task, resolve=True),
+                "seed": cfg.seed}  # fmt: skip
+    state_dir = Path(cfg.paths.state_dir) / "bc" / digest(identity)
+    tags = {"gfpas.model": cfg.model.name, "gfpas.arch": spec.digest(), "gfpas.dataset": root.name}
+    with tracked_run(
+        cfg, run_name=f"bc-{cfg.model.name}", tags=tags, state_dir=state_dir
+    ) as run_id:
+        L.seed_everything(cfg.seed, workers=True, verbose=False)
+        data = DemoDataModule(root, task.batch_size, task.num_workers, cfg.seed)
+        mean, std = channel_statistics(data.splits["train"], seed=cfg.seed)
+        model = BehaviouralCloning(spec.to_dict(), mean, std, lr=task.lr)
+        history = EpochMetrics()
+        last = state_dir / "last.ckpt"
+        trainer = L.Trainer(
+            max_epochs=task.epochs,
+            accelerator="auto",
+            devices=1,
+            logger=False,
+            callbacks=[
+                # last.ckpt rewritten after every epoch (monitor=None keeps only the latest).
+                ModelCheckpoint(
+                    dirpath=state_dir, filename="last", save_top_k=1, enable_version_counter=False
+                ),
+                history,
+            ],
+            enable_model_summary=False,
+            num_sanity_val_steps=0,
+        )
+        if last.exists():
+            log.info("resuming behavioural cloning from %s", last)
+        trainer.fit(
+            model, datamodule=data, ckpt_path=last if last.exists() else None, weights_only=True
+        )
+        tested = trainer.test(model, datamodule=data, verbose=False)[0]
+        metrics = {f"bc/{k}": float(v) for k, v in tested.items()}
+        train = {
+            f"bc/{k}": float(v)
+            for k, v in trainer.callback_metrics.items()
+            if k.startswith("train_")
+        }
+        metrics.update(train)
+        metrics.update({"bc/params": params, "bc/r1": r1(history.val_total),
+                        "bc/val_total_mse_min": min(history.val_total)})  # fmt: skip
+        if task.eval_episodes:
+            domain = OmegaConf.to_container(cfg.domain, resolve=True, enum_to_str=True)
+            metrics.update(drive(model, domain, task.eval_episodes, cfg.seed))
+        log_metrics(metrics)
+    log.info(
+        "bc %s (%s parameters): val total MSE %.4f, test %.4f, R1 %.4f",
+        cfg.model.name, f"{params:,}", metrics["bc/val_total_mse_min"],
+        metrics["bc/test_total_mse"], metrics["bc/r1"],
+    )  # fmt: skip
+    return {"run_id": run_id, "checkpoint": str(last), **metrics}

@@ -1,0 +1,22 @@
+"""task=describe: the layer table of `model` with output shapes and its parameter count."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from omegaconf import DictConfig, OmegaConf
+
+from gfpas.models.arch import ArchSpec
+from gfpas.models.builder import describe
+
+
+@dataclass
+class DescribeTaskConfig:
+    name: str = "describe"
+
+
+def run(cfg: DictConfig) -> str:
+    spec = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
+    text = f"model={cfg.model.name}  {spec.canonical()}\n{describe(spec)}"
+    print(text)
+    return text
