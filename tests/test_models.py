@@ -48,7 +48,8 @@ def random_spec(rng: np.random.Generator, space: SearchSpace) -> ArchSpec:
     conv = [
         ConvLayer(pick(space.conv.filter_height), pick(space.conv.filter_width),
                   pick(space.conv.stride_height), pick(space.conv.stride_width),
-                  pick(space.conv.filters), pick(space.conv.max_pool), pick(space.conv.dropout_keep))
+                  pick(space.conv.filters), pick(space.conv.max_pool),
+                  pick(space.conv.dropout_keep))
         for _ in range(int(rng.integers(1, 4)))
     ]  # fmt: skip
     fc = [

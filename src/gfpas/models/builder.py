@@ -32,7 +32,8 @@ def layer_table(spec: ArchSpec, input_shape: tuple[int, int, int] = INPUT_SHAPE)
     channels, height, width = input_shape
     rows = []
     for index, layer in enumerate(spec.conv):
-        label = f"conv[{index}] {layer.filter_height}x{layer.filter_width}/{layer.stride_height}x{layer.stride_width}"
+        kernel = f"{layer.filter_height}x{layer.filter_width}"
+        label = f"conv[{index}] {kernel}/{layer.stride_height}x{layer.stride_width}"
         if height < layer.filter_height or width < layer.filter_width:
             raise ArchitectureError(
                 f"{label}: its {height}x{width} input is smaller than its "

@@ -44,7 +44,8 @@ class SearchSpace:
                 if key == "dropout_keep":
                     if any(not 0 < c <= 1 for c in choices):
                         raise ValueError(
-                            f"{where}={list(choices)} is not allowed: keep probabilities lie in (0, 1]"
+                            f"{where}={list(choices)} is not allowed: "
+                            "keep probabilities lie in (0, 1]"
                         )
                 elif any(int(c) != c or c < 1 for c in choices):
                     raise ValueError(f"{where}={list(choices)} is not allowed: use integers >= 1")

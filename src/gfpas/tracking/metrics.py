@@ -45,14 +45,14 @@ METRICS: dict[str, str] = {
     "expert_eval/meets_bar": "1 if crash-free % and violations/km meet the task's bar, else 0.",
     # task=bc, once at the end.
     "bc/params": "Parameters of the trained network.",
-    "bc/r1": "R1 = −(minimum validation total MSE over the last 5 epochs): the search's reward term.",
+    "bc/r1": "R1 = −(minimum validation total MSE over the last 5 epochs), the search's reward.",
     "bc/val_total_mse_min": "Lowest validation total MSE over all epochs.",
     "bc/eval_episodes": "Closed-loop episodes driven by the trained network in `domain`.",
     "bc/eval_crashes": "Crashes (collisions plus off-road exits) in those episodes.",
     "bc/eval_crashes_per_km": "Crashes per km driven in those episodes.",
     "bc/eval_lane_violations_per_km": "Lane-violation events per km in those episodes.",
     "bc/eval_km": "Kilometres the network drove in those episodes.",
-    "bc/eval_reward_pct": "Mean episode reward as % of the maximum (2 per step over the time limit).",
+    "bc/eval_reward_pct": "Mean episode reward in % of the maximum (2 a step over the time limit).",
 }
 # task=bc, per epoch (step = epoch; train_* are epoch means with dropout on) and, for test_*,
 # once after training. The total is the sum of the three, the paper's "total loss".
