@@ -52,6 +52,7 @@ bench: install ## Benchmarks, each printing ratios measured side by side in one 
 	$(PY) benchmarks/es_engine.py
 	$(PY) benchmarks/es_backends.py
 	$(PY) benchmarks/driving_env.py
+	$(PY) benchmarks/bc_training.py
 
 metrics-doc: install ## Regenerate docs/metrics.md from gfpas.tracking.metrics
 	$(PY) -m gfpas.tracking.metrics > docs/metrics.md

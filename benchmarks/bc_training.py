@@ -3,7 +3,8 @@
 Same model, same data (a demonstration split, memory-mapped), same batch size and optimizer,
 measured one after the other in one run over the same number of batches after a warm-up.
 Target: Lightning ≥ 90 % of the bare loop. Also times data loading alone, to show it is not
-the bottleneck. Needs a dataset: it collects the `smoke`-sized one if none is given.
+the bottleneck. Without --dataset it uses (collecting it if missing) a small one of 8 source
+episodes of 20 s, in the project's data/ directory.
 """
 
 from __future__ import annotations
@@ -86,13 +87,27 @@ def loading_only(loader, batches: int) -> float:
     return seen / (time.perf_counter() - started)
 
 
+def default_dataset() -> Path:
+    from hydra import compose, initialize_config_dir
+
+    import gfpas.app
+    from gfpas.tasks.collect import ensure_dataset
+
+    overrides = ["task=collect", "preset=smoke", "task.train_episodes=8", "task.episode_s=20"]
+    with initialize_config_dir(config_dir=str(gfpas.app.CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=overrides)
+    return ensure_dataset(cfg.task, cfg.seed, cfg.paths.data_dir)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--dataset", type=Path, required=True, help="a data/demos/<hash> directory")
+    parser.add_argument("--dataset", type=Path, help="a data/demos/<hash> directory")
     parser.add_argument("--model", default="bojarski")
     parser.add_argument("--batches", type=int, default=40)
     parser.add_argument("--batch-size", type=int, default=64)
     args = parser.parse_args()
+    if args.dataset is None:
+        args.dataset = default_dataset()
     torch.manual_seed(0)
     data = DemoDataModule(args.dataset, batch_size=args.batch_size)
     mean, std = channel_statistics(data.splits["train"])

@@ -20,6 +20,7 @@ from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
 from gfpas.models.builder import parameter_count
 from gfpas.models.space import SearchSpace
 from gfpas.tasks.bc import BcTaskConfig
+from gfpas.tasks.bc_table import BcTableTaskConfig
 from gfpas.tasks.collect import CollectTaskConfig
 from gfpas.tasks.describe import DescribeTaskConfig
 from gfpas.tasks.es_bench import EsBenchTaskConfig
@@ -39,6 +40,8 @@ class PathsConfig:
     state_dir: str = "${paths.root_dir}/state"
     # Stage outputs that later tasks read (demonstrations), keyed by the config that made them.
     data_dir: str = "${paths.root_dir}/data"
+    # The paper's figures, for side-by-side reports (shared/ lies beside the checkout).
+    paper_results: str = "${gfpas.project_root:}/../shared/reference/paper_results.yaml"
 
 
 @dataclass
@@ -122,6 +125,7 @@ TASK_SCHEMAS: dict[str, type] = {
     "expert_eval": ExpertEvalTaskConfig,
     "describe": DescribeTaskConfig,
     "bc": BcTaskConfig,
+    "bc_table": BcTableTaskConfig,
 }
 
 

@@ -7,7 +7,7 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from gfpas.tasks import bc, collect, describe, es_bench, expert_eval
+from gfpas.tasks import bc, bc_table, collect, describe, es_bench, expert_eval
 
 TASKS: dict[str, Callable[[DictConfig], Any]] = {
     "es_bench": es_bench.run,
@@ -15,6 +15,7 @@ TASKS: dict[str, Callable[[DictConfig], Any]] = {
     "expert_eval": expert_eval.run,
     "describe": describe.run,
     "bc": bc.run,
+    "bc_table": bc_table.run,
 }
 
 

@@ -1,0 +1,1 @@
+"""Tables and plots built from the MLflow store, beside the paper's figures."""
