@@ -112,17 +112,11 @@ class _Core(AbstractEnv):
         lanes = self._lanes()
         ego_lane = lanes[rng.integers(len(lanes))]
         lane = road.network.get_lane(ego_lane)
-        if self.road_kind == "highway":
-            s0 = rng.uniform(100.0, 2000.0)
-            window = max(cfg.vehicles * cfg.spacing_m / max(cfg.lanes, 1), 50.0)
-            spots = lambda: (lanes[rng.integers(len(lanes))], s0 + rng.uniform(-0.3, 1.0) * window)  # noqa: E731
-        else:
-            s0 = rng.uniform(0.0, lane.length)
-
-            def spots():
-                index = lanes[rng.integers(len(lanes))]
-                return index, rng.uniform(0.0, road.network.get_lane(index).length)
-
+        s0 = (
+            rng.uniform(100.0, 2000.0)
+            if self.road_kind == "highway"
+            else rng.uniform(0.0, lane.length)
+        )
         ego = EgoVehicle(
             road,
             lane.position(s0, 0.0),
@@ -135,7 +129,7 @@ class _Core(AbstractEnv):
         self.controlled_vehicles = [ego]
         for _ in range(cfg.vehicles):
             for _attempt in range(50):
-                index, s = spots()
+                index, s = self._traffic_spot(lanes, s0)
                 position = road.network.get_lane(index).position(s, 0.0)
                 if all(self._free(v, index, position) for v in road.vehicles):
                     break
@@ -149,6 +143,16 @@ class _Core(AbstractEnv):
             road.vehicles.append(vehicle)
         if isinstance(road, FastRoad):
             road.invalidate()
+
+    def _traffic_spot(self, lanes: list, s0: float) -> tuple:
+        """A random lane and position for a traffic car: around the ego's start on the
+        highway, anywhere on the rural loop."""
+        rng, cfg = self.np_random, self.settings
+        index = lanes[rng.integers(len(lanes))]
+        if self.road_kind == "highway":
+            window = max(cfg.vehicles * cfg.spacing_m / max(cfg.lanes, 1), 50.0)
+            return index, s0 + rng.uniform(-0.3, 1.0) * window
+        return index, rng.uniform(0.0, self.road.network.get_lane(index).length)
 
     def _free(self, vehicle, lane_index, position: np.ndarray) -> bool:
         # Room for IDM to settle: a long gap in the same lane, a car's length elsewhere.
