@@ -1,7 +1,8 @@
 """Training throughput (images/s) of the Lightning path against a bare PyTorch loop.
 
 Same model, same data (a demonstration split, memory-mapped), same batch size and optimizer,
-measured one after the other in one run over the same number of batches after a warm-up.
+the same number of batches after a warm-up, alternated over several rounds (best of each), so a
+change in the machine's speed does not favour either.
 Target: Lightning ≥ 90 % of the bare loop. Also times data loading alone, to show it is not
 the bottleneck. Without --dataset it uses (collecting it if missing) a small one of 8 source
 episodes of 20 s, in the project's data/ directory.
@@ -105,6 +106,7 @@ def main() -> None:
     parser.add_argument("--model", default="bojarski")
     parser.add_argument("--batches", type=int, default=40)
     parser.add_argument("--batch-size", type=int, default=64)
+    parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
     if args.dataset is None:
         args.dataset = default_dataset()
@@ -115,9 +117,14 @@ def main() -> None:
         FrameDataset(data.splits["train"]), batch_size=args.batch_size, shuffle=True
     )
     load = loading_only(loader, args.batches)
-    bare = bare_loop(model_for(args.model, mean, std), loader, args.batches)
-    lightning = lightning_loop(model_for(args.model, mean, std), loader, args.batches)
+    bare = lightning = 0.0
+    for _ in range(args.rounds):
+        bare = max(bare, bare_loop(model_for(args.model, mean, std), loader, args.batches))
+        lightning = max(
+            lightning, lightning_loop(model_for(args.model, mean, std), loader, args.batches)
+        )
     print(f"bc training: model={args.model}, batch {args.batch_size}, {args.batches} batches, "
+          f"best of {args.rounds} alternated rounds, "
           f"{torch.get_num_threads()} threads, dataset {args.dataset.name}")  # fmt: skip
     print(f"{'path':<22} {'images/s':>9}")
     print(f"{'data loading only':<22} {load:>9.0f}")
