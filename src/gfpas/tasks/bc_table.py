@@ -29,7 +29,7 @@ def run(cfg: DictConfig) -> str:
             f"no finished task=bc runs at preset={cfg.preset.name} in {tracking_uri(cfg)}: "
             f"run `python -m gfpas task=bc model=<name> preset={cfg.preset.name}` first"
         )
-    commit, _ = git_commit(cfg.paths.root_dir)
+    commit, _ = git_commit()
     text = table2_markdown(runs, paper_results(cfg.paths.paper_results), cfg.preset.name, commit)
     output = Path(cfg.task.output)
     output.parent.mkdir(parents=True, exist_ok=True)

@@ -5,9 +5,12 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
+_SOURCE = Path(__file__).resolve().parent
 
-def git_commit(root: str | Path) -> tuple[str, bool]:
-    """(commit sha, whether tracked files differ from it); ("unknown", False) outside git."""
+
+def git_commit(root: str | Path = _SOURCE) -> tuple[str, bool]:
+    """(commit sha, whether tracked files differ from it) of the checkout holding `root`
+    (default: gfpas's own source, wherever runs write); ("unknown", False) outside git."""
     try:
         sha = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True

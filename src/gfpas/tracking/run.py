@@ -90,7 +90,7 @@ def tracked_run(
     client = MlflowClient(uri)
     experiment_id = ensure_experiment(client, cfg.tracking.experiment, cfg.tracking.artifact_root)
     resume_tags = _take_over_from(client, state_dir) if state_dir is not None else {}
-    commit, dirty = git_commit(cfg.paths.root_dir)
+    commit, dirty = git_commit()
     all_tags = {
         "gfpas.task": str(cfg.task.name),
         "gfpas.preset": str(cfg.preset.name),
