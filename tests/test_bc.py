@@ -26,7 +26,7 @@ def test_r1_is_minus_the_best_validation_loss_of_the_last_five_epochs():
         r1([])
 
 
-def test_training_lowers_the_loss_and_logs_everything(make_cfg, store):
+def test_training_lowers_the_loss_and_logs_everything(make_cfg, store, tmp_path):
     result = run_task(make_cfg(*TINY, "task.epochs=6"))
     run = store.get_run(result["run_id"])
     history = [m.value for m in store.get_metric_history(run.info.run_id, "bc/train_total_mse")]
@@ -45,8 +45,9 @@ def test_training_lowers_the_loss_and_logs_everything(make_cfg, store):
         "bc" in experiments
         and len(store.search_runs([store.get_experiment_by_name("bc").experiment_id])) == 1
     )
-    # The demonstrations it needed were collected on the way.
-    assert (Path(result["checkpoint"]).parent).exists()
+    # The demonstrations it needed were collected on the way, under its tag's name.
+    assert (tmp_path / "data" / "demos" / run.data.tags["gfpas.dataset"] / "manifest.json").exists()
+    assert Path(result["checkpoint"]).exists()
 
 
 def test_checkpoints_load_with_weights_only(make_cfg):
