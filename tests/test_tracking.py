@@ -37,7 +37,7 @@ def test_single_run_logs_params_metrics_config_and_commit(make_cfg, store, tmp_p
     assert run.data.params["preset.name"] == "smoke"
     assert run.data.tags["gfpas.noise"] == "gaussian"
     assert run.data.tags["gfpas.config_hash"] == config_hash(cfg)
-    assert len(run.data.tags["mlflow.source.git.commit"]) in (40, len("unknown"))
+    assert len(run.data.tags["mlflow.source.git.commit"]) == 40  # the gfpas checkout, not tmp_path
     history = store.get_metric_history(run.info.run_id, "es/mean_value")
     assert [m.step for m in history] == list(range(cfg.task.iterations))
     for name in ("es/best_value", "es/gradient_norm", "es/step_size", "es/wall_time_s"):

@@ -7,7 +7,6 @@ condition, start lane and start location from the domain with the episode's seed
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -299,6 +298,3 @@ class DriveEnv(gym.Env):
 
     def render(self) -> np.ndarray | None:
         return self._frame
-
-    def domain_dict(self) -> dict:
-        return asdict(self.domain)

@@ -55,10 +55,6 @@ class ArchSpec:
     def digest(self) -> str:
         return hashlib.sha256(self.canonical().encode()).hexdigest()[:12]
 
-    @property
-    def depth(self) -> int:
-        return len(self.conv) + len(self.fc)
-
     def to_dict(self) -> dict[str, Any]:
         return {
             "conv": [asdict(c) for c in self.conv],
