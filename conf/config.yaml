@@ -8,6 +8,7 @@ defaults:
   - domain: source
   - model: bojarski
   - search_space: paper
+  - reward: paper
   - override hydra/job_logging: gfpas
   - _self_
 

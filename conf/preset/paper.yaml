@@ -13,3 +13,10 @@ collect_episode_s: 300.0
 expert_eval_episodes: 500
 bc_epochs: 20
 bc_eval_episodes: 50
+search_child_trainings: 1000
+search_ablation_child_trainings: 1000
+search_iterations: 2000
+search_child_epochs: 20
+# At the paper's scale the children train on the whole train / val splits.
+search_child_train_frames: null
+search_child_val_frames: null

@@ -13,3 +13,9 @@ collect_episode_s: 40.0
 expert_eval_episodes: 50
 bc_epochs: 20
 bc_eval_episodes: 10
+search_child_trainings: 16
+search_ablation_child_trainings: 8
+search_iterations: 40
+search_child_epochs: 5
+search_child_train_frames: 1000
+search_child_val_frames: 400

@@ -13,3 +13,9 @@ collect_episode_s: 4.0
 expert_eval_episodes: 4
 bc_epochs: 2
 bc_eval_episodes: 1
+search_child_trainings: 3
+search_ablation_child_trainings: 2
+search_iterations: 6
+search_child_epochs: 1
+search_child_train_frames: 64
+search_child_val_frames: 32

@@ -19,12 +19,14 @@ from gfpas.es.config import OptimizerConfig
 from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
 from gfpas.models.builder import parameter_count
 from gfpas.models.space import SearchSpace
+from gfpas.search.reward import RewardConfig
 from gfpas.tasks.bc import BcTaskConfig
 from gfpas.tasks.bc_table import BcTableTaskConfig
 from gfpas.tasks.collect import CollectTaskConfig
 from gfpas.tasks.describe import DescribeTaskConfig
 from gfpas.tasks.es_bench import EsBenchTaskConfig
 from gfpas.tasks.expert_eval import ExpertEvalTaskConfig
+from gfpas.tasks.search import SearchTaskConfig
 
 
 class Backend(str, Enum):
@@ -78,6 +80,13 @@ class PresetConfig:
     expert_eval_episodes: int = MISSING
     bc_epochs: int = MISSING
     bc_eval_episodes: int = MISSING
+    search_child_trainings: int = MISSING
+    search_ablation_child_trainings: int = MISSING
+    search_iterations: int = MISSING
+    search_child_epochs: int = MISSING
+    # Frames of the train / val splits a search child sees; null for all of them.
+    search_child_train_frames: int | None = MISSING
+    search_child_val_frames: int | None = MISSING
 
     def __post_init__(self) -> None:
         for key in ("es_iterations", "es_dim", "collect_episode_s", "expert_eval_episodes"):
@@ -110,6 +119,7 @@ class Config:
     domain: DomainConfig = MISSING
     model: ModelConfig = MISSING
     search_space: SearchSpace = MISSING
+    reward: RewardConfig = MISSING
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     paths: PathsConfig = field(default_factory=PathsConfig)
@@ -126,6 +136,7 @@ TASK_SCHEMAS: dict[str, type] = {
     "describe": DescribeTaskConfig,
     "bc": BcTaskConfig,
     "bc_table": BcTableTaskConfig,
+    "search": SearchTaskConfig,
 }
 
 
@@ -138,6 +149,7 @@ def register() -> None:
     cs.store(group="schema", name="domain", node=DomainConfig)
     cs.store(group="schema", name="model", node=ModelConfig)
     cs.store(group="schema", name="search_space", node=SearchSpace)
+    cs.store(group="schema", name="reward", node=RewardConfig)
     for name, schema in TASK_SCHEMAS.items():
         cs.store(group="schema", name=name, node=schema)
 

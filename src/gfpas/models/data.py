@@ -7,7 +7,7 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader, Dataset, Subset
 
 from gfpas.driving.dataset import DemoSplit
 
@@ -40,13 +40,32 @@ def channel_statistics(split: DemoSplit, samples: int = 2000, seed: int = 0) -> 
     return mean.tolist(), std.tolist()
 
 
+def evenly_spaced(length: int, count: int | None) -> np.ndarray:
+    """`count` indices spread over range(length) (all of them if count is None or larger):
+    consecutive frames are near duplicates, so a spread subset covers more driving."""
+    if count is None or count >= length:
+        return np.arange(length)
+    return np.linspace(0, length - 1, count).round().astype(np.int64)
+
+
 class DemoDataModule(L.LightningDataModule):
-    def __init__(self, root: str | Path, batch_size: int = 64, num_workers: int = 0, seed: int = 0):
+    """Train/val/test loaders; `limits` caps a split's frames (evenly spaced), as the search's
+    children train on a subset to keep a child training short."""
+
+    def __init__(
+        self,
+        root: str | Path,
+        batch_size: int = 64,
+        num_workers: int = 0,
+        seed: int = 0,
+        limits: dict[str, int | None] | None = None,
+    ):
         super().__init__()
         self.root = Path(root)
         self.batch_size = batch_size
         self.num_workers = num_workers
         self.seed = seed
+        self.limits = limits or {}
         self.splits = {name: DemoSplit(self.root, name) for name in ("train", "val", "test")}
         for name, split in self.splits.items():
             if len(split) == 0:
@@ -54,8 +73,10 @@ class DemoDataModule(L.LightningDataModule):
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         generator = torch.Generator().manual_seed(self.seed)
+        frames = FrameDataset(self.splits[split])
+        picks = evenly_spaced(len(frames), self.limits.get(split))
         return DataLoader(
-            FrameDataset(self.splits[split]),
+            frames if len(picks) == len(frames) else Subset(frames, picks.tolist()),
             batch_size=self.batch_size,
             shuffle=shuffle,
             num_workers=self.num_workers,

@@ -7,7 +7,7 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from gfpas.tasks import bc, bc_table, collect, describe, es_bench, expert_eval
+from gfpas.tasks import bc, bc_table, collect, describe, es_bench, expert_eval, search
 
 TASKS: dict[str, Callable[[DictConfig], Any]] = {
     "es_bench": es_bench.run,
@@ -16,6 +16,7 @@ TASKS: dict[str, Callable[[DictConfig], Any]] = {
     "describe": describe.run,
     "bc": bc.run,
     "bc_table": bc_table.run,
+    "search": search.run,
 }
 
 

@@ -33,6 +33,7 @@ from gfpas.driving.env import DriveEnv, as_domain
 from gfpas.driving.rollout import expert_policy, run_episode
 from gfpas.driving.safety import SafetyCounters
 from gfpas.progress import ProgressLine
+from gfpas.stages import can_spawn_workers, stage_lock
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
 
@@ -200,7 +201,7 @@ def build_dataset(
     progress = ProgressLine(
         len(jobs), "collect shards", every_s=progress_every_s, start=len(records)
     )
-    if todo:
+    if todo and task.workers > 1 and len(todo) > 1 and can_spawn_workers():
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(min(task.workers, len(todo)), mp_context=context) as pool:
             futures = {number: pool.submit(collect_shard, job) for number, job in todo}
@@ -209,6 +210,11 @@ def build_dataset(
                 frames_new += records[number]["frames"]
                 rate = frames_new / (time.perf_counter() - started)
                 progress.update(len(records), frames_per_s=rate)
+    else:
+        for number, job in todo:
+            records[number] = collect_shard(job)
+            frames_new += records[number]["frames"]
+            progress.update(len(records), frames_per_s=frames_new / (time.perf_counter() - started))
     elapsed = time.perf_counter() - started
     manifest = _write_manifest(root, task, seed, jobs, records)
     expert = SafetyCounters()
@@ -239,11 +245,12 @@ def ensure_dataset(
 ) -> Path:
     """The dataset `task` describes, collected first if it is not complete on disk."""
     root = dataset_dir(task, seed, data_dir)
-    if not (root / MANIFEST).exists():
-        log.info(
-            "demonstrations %s are not on disk yet: collecting them (task=collect) first", root
-        )
-        build_dataset(task, seed, data_dir, progress_every_s)
+    with stage_lock(root):
+        if not (root / MANIFEST).exists():
+            log.info(
+                "demonstrations %s are not on disk yet: collecting them (task=collect) first", root
+            )
+            build_dataset(task, seed, data_dir, progress_every_s)
     return root
 
 

@@ -53,6 +53,24 @@ METRICS: dict[str, str] = {
     "bc/eval_lane_violations_per_km": "Lane-violation events per km in those episodes.",
     "bc/eval_km": "Kilometres the network drove in those episodes.",
     "bc/eval_reward_pct": "Mean episode reward in % of the maximum (2 a step over the time limit).",
+    # task=search, per iteration (es: controller iteration; random: one draw per step).
+    "search/reward": "Reward R of the child the controller's current weights decode (es, greedy) "
+    "or of the child drawn (random); penalised children get their recorded penalty.",
+    "search/r1": "R1 = −(min validation total MSE over the child's last 5 epochs) of that child.",
+    "search/r2": "R2, the parameter count of that child.",
+    "search/depth": "Layers of that child (es: the depth being optimised).",
+    "search/best_reward": "Best reward of any trained child so far in the run.",
+    "search/child_trainings": "Distinct children the run has used so far (trained now or found "
+    "in the shared cache): what the budget counts.",
+    "search/cache_hits": "Evaluations answered from the child cache (no training).",
+    # task=search, per child training (step = number of distinct children used so far).
+    "search/training_reward": "Reward of the child that used this training.",
+    "search/training_best_reward": "Best reward so far, against child trainings used.",
+    # task=search, once at the end.
+    "search/final_best_reward": "Reward of the best child of the run.",
+    "search/final_best_r1": "R1 of the best child.",
+    "search/final_best_params": "Parameters of the best child.",
+    "search/final_child_trainings": "Child trainings the run used in all.",
 }
 # task=bc, per epoch (step = epoch; train_* are epoch means with dropout on) and, for test_*,
 # once after training. The total is the sum of the three, the paper's "total loss".

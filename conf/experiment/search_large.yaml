@@ -1,0 +1,14 @@
+# @package _global_
+# The paper's large-network search: Table 1's space with no parameter budget, exported as
+# model=searched_large_<strategy>.
+#   python -m gfpas +experiment=search_large
+defaults:
+  - override /task: search
+  - override /search_space: paper
+
+task:
+  export_name: searched_large_${task.strategy}
+optimizer:
+  population: 4
+tracking:
+  experiment: search

@@ -1,0 +1,17 @@
+# @package _global_
+# The paper's small-network search: Table 1's space, never more than PilotNet's 252,241
+# parameters (a hard budget), exported as model=searched_small_<strategy>.
+#   python -m gfpas +experiment=search_small                     # RNN controller + ES
+#   python -m gfpas +experiment=search_small task.strategy=random # the baseline, same budget
+defaults:
+  - override /task: search
+  - override /search_space: paper
+
+task:
+  export_name: searched_small_${task.strategy}
+reward:
+  param_budget: 252241
+optimizer:
+  population: 4
+tracking:
+  experiment: search

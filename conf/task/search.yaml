@@ -1,0 +1,28 @@
+# Architecture search from demonstrations (paper Sec. 3.2): the RNN controller is trained by
+# the gradient-free engine (`optimizer`) on R = R1 − λ(R1)·R2 (`reward`), the child grows a
+# layer at a time; `strategy=random` samples `search_space` under the same training budget.
+#   python -m gfpas task=search search_space=paper reward.param_budget=252241
+defaults:
+  - /schema/search@_here_
+  - /task@data: collect
+  - _self_
+
+strategy: es
+controller:
+  hidden: 10
+  layers: 3
+  init_scale: 0.07
+  decoding: greedy
+child:
+  epochs: ${preset.search_child_epochs}
+  train_frames: ${preset.search_child_train_frames}
+  val_frames: ${preset.search_child_val_frames}
+  batch_size: 64
+  lr: 1.0e-3
+child_trainings: ${preset.search_child_trainings}
+max_iterations: ${preset.search_iterations}
+start_depth: 1
+max_depth: null
+window: 3
+tolerance: 1.0e-4
+export_name: null

@@ -1,0 +1,46 @@
+"""Line plots of MLflow metric histories (PNG, headless)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # no display on servers and CI
+import matplotlib.pyplot as plt
+from mlflow.tracking import MlflowClient
+
+Series = tuple[Sequence[float], Sequence[float]]
+
+
+def metric_series(client: MlflowClient, run_id: str, metric: str) -> Series:
+    history = sorted(client.get_metric_history(run_id, metric), key=lambda m: (m.step, m.timestamp))
+    by_step = {m.step: m.value for m in history}  # a resumed run may re-log a step: last wins
+    steps = sorted(by_step)
+    return steps, [by_step[s] for s in steps]
+
+
+def line_plot(
+    panels: Sequence[tuple[str, Mapping[str, Series]]],
+    xlabel: str,
+    path: Path,
+    title: str = "",
+) -> Path:
+    """One panel per (y label, {line label: (x, y)}), side by side, written to `path`."""
+    figure, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 4), squeeze=False)
+    for axis, (ylabel, series) in zip(axes[0], panels, strict=True):
+        for label, (x, y) in series.items():
+            axis.plot(x, y, label=label, linewidth=1.2, marker=".", markersize=4)
+        axis.set_xlabel(xlabel)
+        axis.set_ylabel(ylabel)
+        axis.grid(alpha=0.3)
+        if series:
+            axis.legend(fontsize=7)
+    if title:
+        figure.suptitle(title)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path

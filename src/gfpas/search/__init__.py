@@ -1,0 +1,1 @@
+"""Architecture search from demonstrations: controller, reward, child cache and search loops."""

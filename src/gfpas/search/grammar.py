@@ -1,0 +1,69 @@
+"""The choices that describe a network, one layer at a time, and which of them are allowed.
+
+A layer is described by its type (conv or fc) and then by that type's hyper-parameters, each a
+pick from the search space's list. Conv layers come before fc layers and neither may exceed the
+space's maximum count (fc is offered only while the fc layers left can hold the rest of the
+depth), so every decoded ArchSpec lies in the space and has the asked depth. Whether its feature map
+collapses on the input is left to the builder: such a child gets a recorded penalty.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import fields
+
+import numpy as np
+
+from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
+from gfpas.models.space import SearchSpace
+
+LAYER_TYPES = ("conv", "fc")
+CONV_KEYS = tuple(f.name for f in fields(ConvLayer))
+FC_KEYS = tuple(f.name for f in fields(FcLayer))
+
+# choose(head, allowed) → index of the chosen option of `head`; `allowed` masks the options.
+Chooser = Callable[[str, np.ndarray], int]
+
+
+def heads(space: SearchSpace) -> dict[str, int]:
+    """Every decision head and its number of options, in a fixed order."""
+    sizes = {"type": len(LAYER_TYPES)}
+    sizes.update({f"conv.{k}": len(getattr(space.conv, k)) for k in CONV_KEYS})
+    sizes.update({f"fc.{k}": len(getattr(space.fc, k)) for k in FC_KEYS})
+    return sizes
+
+
+def max_depth(space: SearchSpace) -> int:
+    return space.max_conv_layers + space.max_fc_layers
+
+
+def decode(space: SearchSpace, depth: int, choose: Chooser) -> ArchSpec:
+    """An ArchSpec of `depth` layers (capped at the space's maximum), built by `choose`."""
+    spec = ArchSpec()
+    depth = min(depth, max_depth(space))
+    for placed in range(depth):
+        # fc only while the fc layers left can still hold every layer still to place.
+        fc_room = space.max_fc_layers - len(spec.fc)
+        allowed = np.array(
+            [not spec.fc and len(spec.conv) < space.max_conv_layers, depth - placed <= fc_room]
+        )
+        kind = LAYER_TYPES[choose("type", allowed)]
+        choices = space.conv if kind == "conv" else space.fc
+        values = {}
+        for key in CONV_KEYS if kind == "conv" else FC_KEYS:
+            options = list(getattr(choices, key))
+            values[key] = options[choose(f"{kind}.{key}", np.ones(len(options), dtype=bool))]
+        if kind == "conv":
+            spec.conv.append(ConvLayer(**values))
+        else:
+            spec.fc.append(FcLayer(**values))
+    return spec
+
+
+def uniform_chooser(rng: np.random.Generator) -> Chooser:
+    """Every allowed option equally likely: the random-search baseline."""
+
+    def choose(head: str, allowed: np.ndarray) -> int:
+        return int(rng.choice(np.flatnonzero(allowed)))
+
+    return choose

@@ -1,0 +1,58 @@
+"""What a search has seen so far, as plain JSON (it lives in the search's checkpoint): the
+children it trained in order of first use, cache hits, the best child, and its decisions."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from gfpas.models.arch import ArchSpec
+from gfpas.search.evaluate import Evaluation
+from gfpas.tracking.metrics import log_metrics
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Tally:
+    used: list[str] = field(default_factory=list)
+    # One entry per child this run trained (or found cached) for the first time.
+    trainings: list[dict[str, Any]] = field(default_factory=list)
+    cache_hits: int = 0
+    evaluations: int = 0
+    best: dict[str, Any] | None = None
+    decisions: list[str] = field(default_factory=list)
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any] | None) -> Tally:
+        return cls(**data) if data else cls()
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @property
+    def best_reward(self) -> float:
+        return self.best["reward"] if self.best else float("-inf")
+
+    def record(self, spec: ArchSpec, evaluation: Evaluation, step: int) -> None:
+        """Count an evaluation; a child new to this run uses one of its budget of trainings
+        (whether it was trained now or found in the shared cache)."""
+        self.evaluations += 1
+        self.cache_hits += int(evaluation.cache_hit)
+        if evaluation.status == "trained" and evaluation.reward > self.best_reward:
+            self.best = {**evaluation.to_json(), "spec": spec.to_dict(), "step": step}
+        if evaluation.key is not None and evaluation.key not in self.used:
+            self.used.append(evaluation.key)
+            self.trainings.append(evaluation.to_json())
+            log_metrics(
+                {
+                    "search/training_reward": evaluation.reward,
+                    "search/training_best_reward": self.best_reward,
+                },
+                step=len(self.trainings),
+            )
+
+    def decide(self, message: str) -> None:
+        self.decisions.append(message)
+        log.info("search: %s", message)

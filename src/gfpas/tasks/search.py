@@ -1,0 +1,195 @@
+"""task=search: architecture search from demonstrations (paper Sec. 3.2).
+
+`task.strategy=es` trains the RNN controller with the gradient-free engine and grows the
+child layer by layer; `random` samples the same space under the same budget of child
+trainings. Children are trained once per (ArchSpec, dataset, training config) into a cache
+shared by all searches; the search itself checkpoints every iteration and resumes. The best
+child is exported as a `model/` config (conf/model/<export_name>.yaml under paths.root_dir).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import mlflow
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from gfpas.es.checkpoint import Checkpointer
+from gfpas.es.config import OptimizerConfig
+from gfpas.es.engine import GradientFreeOptimizer
+from gfpas.models.arch import ArchSpec
+from gfpas.models.data import DemoDataModule, channel_statistics
+from gfpas.models.space import SearchSpace
+from gfpas.search import grammar
+from gfpas.search.children import ChildTrainer, ChildTrainingConfig
+from gfpas.search.controller import Controller, ControllerConfig
+from gfpas.search.evaluate import ChildEvaluator
+from gfpas.search.loop import Budget, Growth, es_search, random_search
+from gfpas.search.reward import RewardConfig
+from gfpas.search.tally import Tally
+from gfpas.tasks.collect import CollectTaskConfig, ensure_dataset
+from gfpas.tracking.metrics import log_metrics
+from gfpas.tracking.params import digest
+from gfpas.tracking.run import tracked_run
+
+log = logging.getLogger(__name__)
+
+
+class Strategy(str, Enum):
+    es = "es"
+    random = "random"
+
+
+@dataclass
+class SearchTaskConfig:
+    name: str = "search"
+    data: CollectTaskConfig = MISSING
+    strategy: Strategy = Strategy.es
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    child: ChildTrainingConfig = field(default_factory=ChildTrainingConfig)
+    # Distinct children a run may use (trained, or found in the shared cache).
+    child_trainings: int = "${preset.search_child_trainings}"  # type: ignore[assignment]
+    # es: controller iterations; random: draws (penalised children included).
+    max_iterations: int = "${preset.search_iterations}"  # type: ignore[assignment]
+    start_depth: int = 1
+    # null: as deep as the search space allows.
+    max_depth: int | None = None
+    # A depth has converged when the best reward of its last `window` iterations beats the
+    # best before them by no more than `tolerance`.
+    window: int = 3
+    tolerance: float = 1.0e-4
+    # The best child is written to conf/model/<export_name>.yaml; null to skip.
+    export_name: str | None = None
+
+    def __post_init__(self) -> None:
+        self.strategy = Strategy(self.strategy)
+        for key in ("child_trainings", "max_iterations", "start_depth", "window"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
+        if self.max_depth is not None and self.max_depth < self.start_depth:
+            raise ValueError(
+                f"task.max_depth={self.max_depth!r} is not allowed: must be >= task.start_depth "
+                f"({self.start_depth}) or null"
+            )
+        if self.tolerance < 0:
+            raise ValueError(f"task.tolerance={self.tolerance!r} is not allowed: must be >= 0")
+
+
+def export_model(tally: Tally, name: str, space: SearchSpace, root_dir: str, note: str) -> Path:
+    spec = ArchSpec.from_dict(tally.best["spec"])
+    path = Path(root_dir) / "conf" / "model" / f"{name}.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(spec.to_model_yaml(name, search_space=space.name, note=note))
+    return path
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    task = cfg.task
+    # The nodes are structured (their schemas are in the defaults), so these are dataclasses.
+    space: SearchSpace = OmegaConf.to_object(cfg.search_space)
+    reward_cfg: RewardConfig = OmegaConf.to_object(cfg.reward)
+    child_cfg: ChildTrainingConfig = OmegaConf.to_object(task.child)
+    controller_cfg: ControllerConfig = OmegaConf.to_object(task.controller)
+    root = ensure_dataset(task.data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
+    container = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
+    identity = {key: container[key] for key in ("task", "reward", "search_space", "seed")}
+    if task.strategy is Strategy.es:
+        identity["optimizer"] = container["optimizer"]
+    state_dir = Path(cfg.paths.state_dir) / "search" / digest(identity)
+    if not cfg.resume and state_dir.exists():
+        raise ValueError(
+            f"resume=false but {state_dir} holds an earlier search of this config: delete it"
+        )
+    max_depth = task.max_depth or grammar.max_depth(space)
+    budget = Budget(task.child_trainings, task.max_iterations)
+    strategy = container["task"]["strategy"]
+    tags = {
+        "gfpas.search.strategy": strategy,
+        "gfpas.search_space": space.name,
+        "gfpas.noise": container["optimizer"]["noise"],
+        "gfpas.estimator": container["optimizer"]["estimator"],
+        "gfpas.noise_scale": str(cfg.optimizer.scale),
+        "gfpas.dataset": root.name,
+    }
+    with tracked_run(
+        cfg, run_name=f"search-{strategy}-{space.name}", tags=tags, state_dir=state_dir
+    ) as run_id:
+        stats = channel_statistics(DemoDataModule(root).splits["train"], seed=cfg.seed)
+        trainer = ChildTrainer(
+            root, stats, child_cfg, Path(cfg.paths.state_dir) / "search" / "children", cfg.seed
+        )
+        evaluator = ChildEvaluator(trainer, reward_cfg)
+        if task.strategy is Strategy.es:
+            optimizer_cfg: OptimizerConfig = OmegaConf.to_object(cfg.optimizer)
+            tally = es_search(
+                Controller(space, controller_cfg),
+                GradientFreeOptimizer(optimizer_cfg),
+                evaluator,
+                budget,
+                Growth(task.start_depth, max_depth, task.window, task.tolerance),
+                cfg.seed,
+                Checkpointer(state_dir),
+                cfg.progress_every_s,
+            )
+        else:
+            tally = random_search(
+                space, evaluator, budget, max_depth, cfg.seed, state_dir, cfg.progress_every_s
+            )
+        result = _finish(cfg, tally, space, strategy, run_id)
+    return result
+
+
+def _finish(
+    cfg: DictConfig, tally: Tally, space: SearchSpace, strategy: str, run_id: str | None
+) -> dict[str, Any]:
+    result: dict[str, Any] = {
+        "run_id": run_id,
+        "child_trainings": len(tally.trainings),
+        "cache_hits": tally.cache_hits,
+        "decisions": tally.decisions,
+    }
+    if mlflow.active_run() is not None:
+        mlflow.log_text(json.dumps(tally.trainings, indent=1), "search/trainings.json")
+        mlflow.log_text("\n".join(tally.decisions) + "\n", "search/decisions.txt")
+    if tally.best is None:
+        log.warning("search trained no child within its budget: nothing to export")
+        return result
+    best = tally.best
+    log_metrics(
+        {
+            "search/final_best_reward": best["reward"],
+            "search/final_best_r1": best["r1"],
+            "search/final_best_params": best["r2"],
+            "search/final_child_trainings": len(tally.trainings),
+        }
+    )
+    result.update(
+        best_reward=best["reward"],
+        best_r1=best["r1"],
+        best_params=best["r2"],
+        best_arch=best["arch"],
+    )
+    log.info(
+        "best child %s: reward %.5f, R1 %.5f, %s parameters, after %d child trainings",
+        best["arch"],
+        best["reward"],
+        best["r1"],
+        f"{best['r2']:,}",
+        len(tally.trainings),
+    )
+    if cfg.task.export_name:
+        note = (
+            f"Exported by task=search ({strategy}, preset {cfg.preset.name}, "
+            f"run {run_id}): reward {best['reward']:.5f}, R1 {best['r1']:.5f}"
+        )
+        path = export_model(tally, cfg.task.export_name, space, cfg.paths.root_dir, note)
+        if mlflow.active_run() is not None:
+            mlflow.log_artifact(str(path), "model")
+        log.info("exported the best child as model=%s (%s)", cfg.task.export_name, path)
+        result["exported"] = str(path)
+    return result

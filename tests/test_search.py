@@ -1,0 +1,264 @@
+"""Architecture search: the reward, the controller's decoding, the child cache, the search
+loops end to end on tiny real demonstrations, and resume."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+import gfpas.app
+from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
+from gfpas.models.data import DemoDataModule, channel_statistics
+from gfpas.models.space import SearchSpace
+from gfpas.search import grammar
+from gfpas.search.children import ChildTrainer, ChildTrainingConfig
+from gfpas.search.controller import Controller, ControllerConfig, Decoding
+from gfpas.search.evaluate import ChildEvaluator
+from gfpas.search.reward import RewardConfig, reward
+from gfpas.tasks import run_task
+from gfpas.tasks.collect import ensure_dataset
+
+SEARCH = ["task=search", "preset=smoke", "search_space=tiny", "optimizer.population=2"]
+
+
+def tiny_space() -> SearchSpace:
+    with initialize_config_dir(config_dir=str(gfpas.app.CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["search_space=tiny"])
+    return OmegaConf.to_object(cfg.search_space)
+
+
+# --- reward ---------------------------------------------------------------------------------
+
+
+def test_below_the_threshold_only_the_loss_counts():
+    cfg = RewardConfig(A=-0.05, mu=2e-7)
+    assert reward(cfg, -0.08, 10) == reward(cfg, -0.08, 10_000_000) == -0.08
+
+
+def test_past_the_threshold_each_parameter_costs_mu_times_the_margin():
+    cfg = RewardConfig(A=-0.05, mu=2e-7)
+    assert reward(cfg, -0.03, 100_000) == pytest.approx(-0.03 - 2e-7 * 0.02 * 100_000)
+    rewards = [reward(cfg, -0.03, n) for n in (1_000, 50_000, 200_000, 1_000_000)]
+    assert rewards == sorted(rewards, reverse=True)  # same loss: fewer parameters win
+
+
+def test_a_larger_network_wins_only_when_its_loss_gain_pays_for_it():
+    cfg = RewardConfig(A=-0.05, mu=2e-7)
+    small = reward(cfg, -0.04, 100_000)
+    # 50,000 more parameters for a loss gain of 0.0001: the penalty outweighs it.
+    assert reward(cfg, -0.0399, 150_000) < small
+    # The same growth for a gain of 0.005 pays.
+    assert reward(cfg, -0.035, 150_000) > small
+
+
+def test_reward_config_names_the_bad_key():
+    with pytest.raises(ValueError, match=r"reward\.param_budget=0"):
+        RewardConfig(param_budget=0)
+    with pytest.raises(ValueError, match=r"reward\.mu=-1"):
+        RewardConfig(mu=-1)
+
+
+# --- decoding -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("decoding", ["greedy", "sample"])
+def test_every_decoded_child_lies_in_the_space(decoding):
+    space = SearchSpace()  # Table 1
+    controller = Controller(space, ControllerConfig(decoding=decoding))
+    rng = np.random.default_rng(0)
+    seen = set()
+    for trial in range(60):
+        theta = rng.laplace(0, 0.5, controller.dim).astype(np.float32)
+        depth = 1 + trial % (grammar.max_depth(space) + 2)  # past the space's maximum too
+        spec = controller.decode(theta, depth, seed=trial)
+        spec.validate(space)
+        assert len(spec.conv) + len(spec.fc) == min(depth, grammar.max_depth(space))
+        seen.add(spec.canonical())
+    assert len(seen) > 30  # the weights steer the decoding
+
+
+def test_fc_layers_follow_conv_layers_and_counts_respect_the_space():
+    space = tiny_space()
+    for seed in range(200):
+        spec = grammar.decode(space, 5, grammar.uniform_chooser(np.random.default_rng(seed)))
+        spec.validate(space)
+        tokens = spec.canonical().split("-")
+        kinds = [t[:2] for t in tokens[:-1]]
+        assert kinds == sorted(kinds)  # "co" before "fc"
+        assert len(spec.conv) + len(spec.fc) == 5  # 3 conv + 2 fc allowed
+
+
+def test_greedy_decoding_is_a_function_of_the_weights():
+    controller = Controller(tiny_space(), ControllerConfig())
+    theta = controller.initial_weights(seed=3)
+    assert controller.decode(theta, 3).canonical() == controller.decode(theta.copy(), 3).canonical()
+    assert controller.dim == theta.size
+    # The paper's initialisation: Laplace(0, 0.07) has mean absolute value 0.07.
+    assert np.mean(np.abs(Controller(SearchSpace(), ControllerConfig()).initial_weights(0))) == (
+        pytest.approx(0.07, rel=0.1)
+    )
+
+
+def test_sampled_decoding_depends_on_its_seed():
+    controller = Controller(SearchSpace(), ControllerConfig(decoding=Decoding.sample))
+    theta = controller.initial_weights(seed=0)
+    draws = {controller.decode(theta, 4, seed=s).canonical() for s in range(10)}
+    assert len(draws) > 1
+    assert controller.decode(theta, 4, seed=7).canonical() == (
+        controller.decode(theta, 4, seed=7).canonical()
+    )
+
+
+# --- the child cache ------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("demos")
+    with initialize_config_dir(config_dir=str(gfpas.app.CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["task=search", "preset=smoke"])
+    return ensure_dataset(cfg.task.data, 0, root)
+
+
+def make_trainer(demos: Path, cache: Path) -> ChildTrainer:
+    stats = channel_statistics(DemoDataModule(demos).splits["train"])
+    return ChildTrainer(
+        demos, stats, ChildTrainingConfig(epochs=2, train_frames=32, val_frames=16), cache, seed=0
+    )
+
+
+SMALL_CHILD = ArchSpec(conv=[ConvLayer(5, 5, 3, 3, 4, 2, 1.0)], fc=[FcLayer(8, 1.0)])
+
+
+def test_a_cache_hit_skips_training_across_restarts(demos, tmp_path, monkeypatch):
+    trainer = make_trainer(demos, tmp_path / "cache")
+    record, hit = trainer.train(SMALL_CHILD)
+    assert not hit and len(record.val_total) == 2 and record.r1 == -min(record.val_total)
+    assert record.params == (25 * 3 * 4 + 4) + (4 * 10 * 33 * 8 + 8) + (8 * 3 + 3)  # 66x200 → 10x33
+    # A new trainer (a restarted search) finds it; fitting again would fail the test.
+    restarted = make_trainer(demos, tmp_path / "cache")
+    monkeypatch.setattr("lightning.Trainer.fit", lambda *a, **k: pytest.fail("trained again"))
+    again, hit = restarted.train(SMALL_CHILD)
+    assert hit and again == record
+    # A different training config is a different child.
+    other = ChildTrainer(
+        demos, restarted.channel_stats, ChildTrainingConfig(epochs=3), tmp_path / "cache", seed=0
+    )
+    assert other.cached(SMALL_CHILD) is None
+
+
+def test_penalised_children_are_recorded_not_trained(demos, tmp_path, monkeypatch):
+    monkeypatch.setattr("lightning.Trainer.fit", lambda *a, **k: pytest.fail("trained"))
+    evaluator = ChildEvaluator(
+        make_trainer(demos, tmp_path / "cache"), RewardConfig(param_budget=1000)
+    )
+    big = evaluator(SMALL_CHILD)
+    assert big.status == "over_budget" and big.reward < -1 and big.key is None
+    bigger = evaluator(ArchSpec(conv=[ConvLayer(1, 1, 1, 1, 4, 1, 1.0)]))
+    assert bigger.reward < big.reward  # graded: the optimizer is pushed toward smaller
+    collapsed = evaluator(ArchSpec(conv=[ConvLayer(7, 7, 3, 3, 4, 3, 1.0)] * 4))
+    assert collapsed.status == "collapsed" and collapsed.reward == -3.0
+    assert not (tmp_path / "cache").exists()
+
+
+# --- the search end to end ------------------------------------------------------------------
+
+
+def test_a_tiny_search_improves_on_its_first_iterate(make_cfg, store, tmp_path):
+    result = run_task(make_cfg(*SEARCH, "task.child_trainings=10", "task.export_name=found"))
+    run = store.get_run(result["run_id"])
+    rewards = [m.value for m in store.get_metric_history(run.info.run_id, "search/reward")]
+    assert result["best_reward"] > rewards[0]
+    assert result["child_trainings"] >= 10
+    assert run.data.metrics["search/final_child_trainings"] == result["child_trainings"]
+    trainings = store.get_metric_history(run.info.run_id, "search/training_best_reward")
+    assert len(trainings) == result["child_trainings"]
+    assert run.data.tags["gfpas.search.current_arch"].endswith("out3")
+    # Every decision is in the run; the best child is exported as a model config.
+    decisions = Path(store.download_artifacts(run.info.run_id, "search/decisions.txt"))
+    assert "stop" in decisions.read_text()
+    exported = OmegaConf.load(tmp_path / "conf" / "model" / "found.yaml")
+    assert exported.name == "found" and exported.search_space == "tiny"
+    assert ArchSpec.from_dict(OmegaConf.to_container(exported)).canonical() == result["best_arch"]
+
+
+def test_the_exported_model_is_usable_by_name(run_cli, tmp_path):
+    run_cli(*SEARCH, "task.child_trainings=2", "task.export_name=found", "tracking.enabled=false")
+    out = run_cli("task=describe", "model=found", "search_space=tiny")
+    assert "total" in out.stdout + out.stderr
+
+
+def test_growth_adds_a_layer_when_a_depth_converges(make_cfg):
+    # window=1, a huge tolerance: every depth converges after two iterations.
+    result = run_task(
+        make_cfg(
+            *SEARCH,
+            "task.child_trainings=40",
+            "task.window=1",
+            "task.tolerance=100",
+            "tracking.enabled=false",
+        )
+    )
+    assert any("grow to 2 layers" in d for d in result["decisions"])
+    assert any("no better than the shallower best" in d for d in result["decisions"])
+
+
+def test_random_search_uses_the_same_budget(make_cfg, store):
+    result = run_task(make_cfg(*SEARCH, "task.strategy=random", "task.child_trainings=4"))
+    assert result["child_trainings"] == 4
+    run = store.get_run(result["run_id"])
+    assert run.data.tags["gfpas.search.strategy"] == "random"
+
+
+@pytest.mark.parametrize("strategy", ["es", "random"])
+def test_a_killed_search_resumes_without_retraining(make_cfg, monkeypatch, strategy):
+    overrides = [
+        *SEARCH,
+        f"task.strategy={strategy}",
+        "task.child_trainings=6",
+        "tracking.enabled=false",
+    ]
+    fits = []
+    real_fit = __import__("lightning").Trainer.fit
+
+    def counting_fit(self, *args, **kwargs):
+        fits.append(1)
+        if len(fits) == 4 and not getattr(counting_fit, "killed", False):
+            counting_fit.killed = True
+            raise KeyboardInterrupt  # killed in the middle of the fourth training
+        return real_fit(self, *args, **kwargs)
+
+    monkeypatch.setattr("lightning.Trainer.fit", counting_fit)
+    with pytest.raises(KeyboardInterrupt):
+        run_task(make_cfg(*overrides))
+    resumed = run_task(make_cfg(*overrides))
+    # Three children were done before the kill: they are not trained again.
+    assert len(fits) == 1 + resumed["child_trainings"]
+    monkeypatch.setattr("lightning.Trainer.fit", real_fit)
+    # An uninterrupted search in a fresh state directory decides the same.
+    fresh = run_task(make_cfg(*overrides, f"paths.state_dir={make_cfg().paths.root_dir}/fresh"))
+    assert fresh["best_arch"] == resumed["best_arch"]
+    assert fresh["decisions"] == resumed["decisions"]
+
+
+def test_a_search_config_error_names_the_key(make_cfg):
+    from gfpas.schema import validate
+
+    with pytest.raises(ValueError, match=r"task\.child_trainings=0"):
+        validate(make_cfg(*SEARCH, "task.child_trainings=0"))
+    with pytest.raises(Exception, match="strategy"):
+        make_cfg(*SEARCH, "task.strategy=grid")
+
+
+def test_search_experiments_compose(make_cfg):
+    for experiment in ("search_small", "search_large"):
+        cfg = make_cfg(f"+experiment={experiment}")
+        assert cfg.task.name == "search" and cfg.search_space.name == "paper"
+    assert make_cfg("+experiment=search_small").reward.param_budget == 252_241
+    assert make_cfg("+experiment=search_large").reward.param_budget is None
+    json.dumps(OmegaConf.to_container(make_cfg("+experiment=noise_ablation"), resolve=True))
