@@ -8,7 +8,7 @@ PRESET ?= quick
 export SDL_VIDEODRIVER ?= offscreen
 
 .DEFAULT_GOAL := help
-.PHONY: help install run test test-slow test-all lint format ui bench metrics-doc clean
+.PHONY: help install reproduce-tables run test test-slow test-all lint format ui bench metrics-doc clean
 
 help: ## Show this list of targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | \
@@ -21,6 +21,9 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 install: $(VENV)/.installed ## Create .venv with torch (CPU) and gfpas + dev tools
+
+reproduce-tables: install ## The paper's study end to end + report in docs/report/$(PRESET) (PRESET=smoke|quick|paper)
+	$(PY) -m gfpas.pipeline --preset $(PRESET)
 
 run: install ## Main job so far: demonstrations, the expert's bar, the engine's sweep (PRESET=smoke|quick|paper)
 	$(PY) -m gfpas task=collect preset=$(PRESET)
@@ -53,6 +56,7 @@ bench: install ## Benchmarks, each printing ratios measured side by side in one 
 	$(PY) benchmarks/es_backends.py
 	$(PY) benchmarks/driving_env.py
 	$(PY) benchmarks/bc_training.py
+	$(PY) benchmarks/adapt_rollouts.py
 
 metrics-doc: install ## Regenerate docs/metrics.md from gfpas.tracking.metrics
 	$(PY) -m gfpas.tracking.metrics > docs/metrics.md

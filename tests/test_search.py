@@ -262,3 +262,10 @@ def test_search_experiments_compose(make_cfg):
     assert make_cfg("+experiment=search_small").reward.param_budget == 252_241
     assert make_cfg("+experiment=search_large").reward.param_budget is None
     json.dumps(OmegaConf.to_container(make_cfg("+experiment=noise_ablation"), resolve=True))
+
+
+def test_a_strided_1x1_convolution_child_trains(demos, tmp_path):
+    # Regression: this child crashed the process (torch's channels-last 1x1 stride-2 backward).
+    spec = ArchSpec(conv=[ConvLayer(1, 1, 1, 2, 8, 3, 0.7)])
+    record, _ = make_trainer(demos, tmp_path / "cache").train(spec)
+    assert np.isfinite(record.r1)

@@ -13,7 +13,7 @@ task:
 reward:
   param_budget: 252241
 optimizer:
-  population: 4
+  population: 2
 tracking:
   experiment: noise_ablation
 

@@ -9,6 +9,6 @@ defaults:
 task:
   export_name: searched_large_${task.strategy}
 optimizer:
-  population: 4
+  population: 2
 tracking:
   experiment: search

@@ -12,6 +12,6 @@ task:
 reward:
   param_budget: 252241
 optimizer:
-  population: 4
+  population: 2
 tracking:
   experiment: search

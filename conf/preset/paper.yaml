@@ -20,3 +20,5 @@ search_child_epochs: 20
 # At the paper's scale the children train on the whole train / val splits.
 search_child_train_frames: null
 search_child_val_frames: null
+adapt_iterations: 2000
+adapt_episode_s: 300.0

@@ -19,3 +19,5 @@ search_iterations: 6
 search_child_epochs: 1
 search_child_train_frames: 64
 search_child_val_frames: 32
+adapt_iterations: 2
+adapt_episode_s: 2.0

@@ -23,6 +23,6 @@ child_trainings: ${preset.search_child_trainings}
 max_iterations: ${preset.search_iterations}
 start_depth: 1
 max_depth: null
-window: 3
+window: 2
 tolerance: 1.0e-4
 export_name: null

@@ -31,7 +31,8 @@ class ProgressLine:
         self._last = now
         elapsed = now - self._t0
         rate = (done - self._start_count) / elapsed if elapsed > 0 else 0.0
-        eta = timedelta(seconds=round((self.total - done) / rate)) if rate > 0 else "?"
+        remaining = max(self.total - done, 0)
+        eta = timedelta(seconds=round(remaining / rate)) if rate > 0 else "?"
         extras = " ".join(
             f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in fields.items()
         )

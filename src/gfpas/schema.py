@@ -20,12 +20,14 @@ from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
 from gfpas.models.builder import parameter_count
 from gfpas.models.space import SearchSpace
 from gfpas.search.reward import RewardConfig
+from gfpas.tasks.adapt import AdaptTaskConfig
 from gfpas.tasks.bc import BcTaskConfig
 from gfpas.tasks.bc_table import BcTableTaskConfig
 from gfpas.tasks.collect import CollectTaskConfig
 from gfpas.tasks.describe import DescribeTaskConfig
 from gfpas.tasks.es_bench import EsBenchTaskConfig
 from gfpas.tasks.expert_eval import ExpertEvalTaskConfig
+from gfpas.tasks.report import ReportTaskConfig
 from gfpas.tasks.search import SearchTaskConfig
 
 
@@ -87,6 +89,8 @@ class PresetConfig:
     # Frames of the train / val splits a search child sees; null for all of them.
     search_child_train_frames: int | None = MISSING
     search_child_val_frames: int | None = MISSING
+    adapt_iterations: int = MISSING
+    adapt_episode_s: float = MISSING
 
     def __post_init__(self) -> None:
         for key in ("es_iterations", "es_dim", "collect_episode_s", "expert_eval_episodes"):
@@ -126,6 +130,9 @@ class Config:
     seed: int = 0
     # Continue from a checkpoint of the same config if one exists.
     resume: bool = True
+    # Skip the run if the store holds a FINISHED run of the same config (same config hash):
+    # how `make reproduce-tables` reuses completed stages.
+    reuse_finished: bool = False
     progress_every_s: float = 5.0
 
 
@@ -137,6 +144,8 @@ TASK_SCHEMAS: dict[str, type] = {
     "bc": BcTaskConfig,
     "bc_table": BcTableTaskConfig,
     "search": SearchTaskConfig,
+    "adapt": AdaptTaskConfig,
+    "report": ReportTaskConfig,
 }
 
 

@@ -34,6 +34,30 @@ class Episode:
         return 100.0 * self.reward / (2.0 * self.max_steps) if self.max_steps else 0.0
 
 
+class EpisodeRun:
+    """One episode in progress: reset on creation, then `step(action)` until `done`.
+
+    Lets a caller drive many episodes in lockstep (one batched policy call per step)."""
+
+    def __init__(self, env: DriveEnv, seed: int) -> None:
+        self.env = env
+        self.observation, self.info = env.reset(seed=seed)
+        self.episode = Episode(seed, self.info["road"], self.info["condition"], env.max_steps)
+        self.done = False
+
+    def step(self, action: np.ndarray) -> tuple[dict, dict]:
+        """(info of this step, info of the step before it)."""
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        self.episode.reward += reward
+        self.episode.counters.record_step(info, self.env.dt)
+        previous, self.observation, self.info = self.info, observation, info
+        if terminated or truncated:
+            self.episode.crashed = bool(terminated)
+            self.episode.counters.episodes = 1
+            self.done = True
+        return info, previous
+
+
 def run_episode(
     env: DriveEnv,
     seed: int,
@@ -42,17 +66,11 @@ def run_episode(
 ) -> Episode:
     """Drive one episode from `env.reset(seed)`; `on_step(obs, action, info)` sees each step
     (the observation the action was chosen from, and the info of the step it led to)."""
-    observation, info = env.reset(seed=seed)
-    episode = Episode(seed, info["road"], info["condition"], env.max_steps)
-    while True:
+    run = EpisodeRun(env, seed)
+    while not run.done:
+        observation = run.observation
         action = policy(observation, env)
-        next_observation, reward, terminated, truncated, step_info = env.step(action)
+        info, previous = run.step(action)
         if on_step is not None:
-            on_step(observation, action, {**step_info, "pre": info})
-        episode.reward += reward
-        episode.counters.record_step(step_info, env.dt)
-        observation, info = next_observation, step_info
-        if terminated or truncated:
-            episode.crashed = bool(terminated)
-            episode.counters.episodes = 1
-            return episode
+            on_step(observation, action, {**info, "pre": previous})
+    return run.episode

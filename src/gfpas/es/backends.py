@@ -48,7 +48,7 @@ class SerialBackend:
         self.close()
 
 
-def _single_threaded_worker() -> None:
+def single_threaded_worker() -> None:
     # Each worker gets one core; BLAS or torch thread pools of their own would oversubscribe.
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[var] = "1"
@@ -67,7 +67,7 @@ class ProcessBackend:
         self._pool = ProcessPoolExecutor(
             max_workers=workers,
             mp_context=multiprocessing.get_context("spawn"),
-            initializer=_single_threaded_worker,
+            initializer=single_threaded_worker,
         )
 
     def evaluate(self, objective: Objective, population: Population) -> np.ndarray:

@@ -46,7 +46,9 @@ class BehaviouralCloning(L.LightningModule):
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         """uint8 (N, H, W, 3) frames → (N, 3) predictions (steering, throttle, brake)."""
-        x = frames.permute(0, 3, 1, 2).float()
+        # contiguous(): on a channels-last view, torch 2.13's CPU backward of a 1x1 convolution
+        # with stride > 1 segfaults (a search child hit it); NCHW memory avoids that kernel.
+        x = frames.permute(0, 3, 1, 2).float().contiguous()
         return self.net((x - self.mean) / self.std)
 
     def _losses(self, batch) -> dict[str, torch.Tensor]:
@@ -71,6 +73,22 @@ class BehaviouralCloning(L.LightningModule):
 
     def test_step(self, batch, batch_index):
         self._log("test", self._losses(batch), len(batch[0]))
+
+    def split_losses(self, loader) -> dict[str, float]:
+        """MSE of each label and their total over a whole split (frame-weighted)."""
+        sums = torch.zeros(len(LABELS), dtype=torch.float64)
+        count = 0
+        was_training = self.training
+        self.eval()
+        with torch.no_grad():
+            for frames, labels in loader:
+                errors = (self(frames).double() - labels.double()) ** 2
+                sums += errors.sum(dim=0)
+                count += len(frames)
+        self.train(was_training)
+        losses = {name: float(sums[i] / count) for i, name in enumerate(LABELS)}
+        losses["total"] = sum(losses.values())
+        return losses
 
     def configure_optimizers(self):
         return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)

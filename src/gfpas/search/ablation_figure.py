@@ -11,27 +11,9 @@ from hydra.experimental.callback import Callback
 from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
-from gfpas.report.plots import line_plot, metric_series
+from gfpas.report.figures import noise_ablation_figure
+from gfpas.report.runs import tag
 from gfpas.tracking.run import PARENT_RUN_FILE
-
-
-def ablation_figure(client: MlflowClient, parent_run_id: str, path: Path) -> Path:
-    parent = client.get_run(parent_run_id)
-    children = client.search_runs(
-        [parent.info.experiment_id], f"tags.mlflow.parentRunId = '{parent_run_id}'"
-    )
-    current, best = {}, {}
-    for run in sorted(children, key=lambda r: r.data.tags.get("gfpas.sweep_job", "")):
-        tags = run.data.tags
-        label = f"{tags['gfpas.noise']} {tags['gfpas.estimator']} scale {tags['gfpas.noise_scale']}"
-        current[label] = metric_series(client, run.info.run_id, "search/reward")
-        best[label] = metric_series(client, run.info.run_id, "search/best_reward")
-    return line_plot(
-        [("reward of the controller's child", current), ("best reward so far", best)],
-        "controller iteration",
-        path,
-        title=f"noise ablation (preset {parent.data.tags.get('gfpas.preset', '?')})",
-    )
 
 
 class NoiseAblationFigure(Callback):
@@ -41,5 +23,13 @@ class NoiseAblationFigure(Callback):
             return
         parent = json.loads(parent_file.read_text())
         client = MlflowClient(parent["tracking_uri"])
-        path = ablation_figure(client, parent["run_id"], parent_file.parent / "noise_ablation.png")
+        experiment = client.get_run(parent["run_id"]).info.experiment_id
+        children = client.search_runs(
+            [experiment], f"tags.mlflow.parentRunId = '{parent['run_id']}'"
+        )
+        runs = {(tag(r, "noise"), tag(r, "estimator"), tag(r, "noise_scale")): r for r in children}
+        path = noise_ablation_figure(
+            runs, parent_file.parent / "noise_ablation.png", client,
+            f"noise ablation (preset {config.preset.name})",
+        )  # fmt: skip
         client.log_artifact(parent["run_id"], str(path), "figures")

@@ -7,7 +7,17 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from gfpas.tasks import bc, bc_table, collect, describe, es_bench, expert_eval, search
+from gfpas.tasks import (
+    adapt,
+    bc,
+    bc_table,
+    collect,
+    describe,
+    es_bench,
+    expert_eval,
+    report,
+    search,
+)
 
 TASKS: dict[str, Callable[[DictConfig], Any]] = {
     "es_bench": es_bench.run,
@@ -17,6 +27,8 @@ TASKS: dict[str, Callable[[DictConfig], Any]] = {
     "bc": bc.run,
     "bc_table": bc_table.run,
     "search": search.run,
+    "adapt": adapt.run,
+    "report": report.run,
 }
 
 

@@ -7,6 +7,7 @@ checkpoints live in state/bc/<hash of model + task>/ and a killed run resumes fr
 
 from __future__ import annotations
 
+import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -109,14 +110,50 @@ def drive(model: BehaviouralCloning, domain: dict, episodes: int, seed: int) -> 
     }
 
 
+# Written when a training has finished: what `ensure_trained` looks for.
+RESULT_FILE = "result.json"
+
+
+def state_dir_of(cfg: DictConfig) -> Path:
+    """Checkpoints of the behavioural cloning `cfg` (a task=bc config) describes."""
+    spec = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
+    identity = {
+        "model": spec.to_dict(),
+        "task": OmegaConf.to_container(cfg.task, resolve=True),
+        "seed": cfg.seed,
+    }
+    return Path(cfg.paths.state_dir) / "bc" / digest(identity)
+
+
+def as_bc_config(cfg: DictConfig) -> DictConfig:
+    """The task=bc config of a later stage's `task.bc` (same model, seed, paths, tracking)."""
+    container = OmegaConf.to_container(cfg, resolve=True)
+    container["task"] = container["task"]["bc"]
+    container["tracking"]["experiment"] = "bc"
+    return OmegaConf.create(container)
+
+
+def ensure_trained(cfg: DictConfig) -> Path:
+    """The final checkpoint of the behavioural cloning `cfg` describes, trained (or its killed
+    training resumed) first if it has not finished."""
+    state_dir = state_dir_of(cfg)
+    if not (state_dir / RESULT_FILE).exists():
+        log.info(
+            "no finished behavioural cloning of model=%s for this config in %s: running task=bc "
+            "first",
+            cfg.model.name,
+            state_dir,
+        )
+        run(cfg)
+    return state_dir / "last.ckpt"
+
+
 def run(cfg: DictConfig) -> dict[str, Any]:
     task = cfg.task
     spec = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
     params = parameter_count(spec)
     root = ensure_dataset(task.data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
-    identity = {"model": spec.to_dict(), "task": OmegaConf.to_container(task, resolve=True),
-                "seed": cfg.seed}  # fmt: skip
-    state_dir = Path(cfg.paths.state_dir) / "bc" / digest(identity)
+    state_dir = state_dir_of(cfg)
     tags = {"gfpas.model": cfg.model.name, "gfpas.arch": spec.digest(), "gfpas.dataset": root.name}
     with tracked_run(
         cfg, run_name=f"bc-{cfg.model.name}", tags=tags, state_dir=state_dir
@@ -155,15 +192,24 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             if k.startswith("train_")
         }
         metrics.update(train)
-        metrics.update({"bc/params": params, "bc/r1": r1(history.val_total),
-                        "bc/val_total_mse_min": min(history.val_total)})  # fmt: skip
+        metrics.update(
+            {
+                "bc/params": params,
+                "bc/r1": r1(history.val_total),
+                "bc/val_total_mse_min": min(history.val_total),
+            }
+        )
         if task.eval_episodes:
             domain = OmegaConf.to_container(cfg.domain, resolve=True, enum_to_str=True)
             metrics.update(drive(model, domain, task.eval_episodes, cfg.seed))
         log_metrics(metrics)
+        (state_dir / RESULT_FILE).write_text(json.dumps({"run_id": run_id, **metrics}))
     log.info(
         "bc %s (%s parameters): val total MSE %.4f, test %.4f, R1 %.4f",
-        cfg.model.name, f"{params:,}", metrics["bc/val_total_mse_min"],
-        metrics["bc/test_total_mse"], metrics["bc/r1"],
-    )  # fmt: skip
+        cfg.model.name,
+        f"{params:,}",
+        metrics["bc/val_total_mse_min"],
+        metrics["bc/test_total_mse"],
+        metrics["bc/r1"],
+    )
     return {"run_id": run_id, "checkpoint": str(last), **metrics}

@@ -44,6 +44,9 @@ class Strategy(str, Enum):
     es = "es"
     random = "random"
 
+    def __str__(self) -> str:  # so `${task.strategy}` interpolates as "es", not "Strategy.es"
+        return self.value
+
 
 @dataclass
 class SearchTaskConfig:
@@ -54,14 +57,15 @@ class SearchTaskConfig:
     child: ChildTrainingConfig = field(default_factory=ChildTrainingConfig)
     # Distinct children a run may use (trained, or found in the shared cache).
     child_trainings: int = "${preset.search_child_trainings}"  # type: ignore[assignment]
-    # es: controller iterations; random: draws (penalised children included).
+    # es: controller iterations; random: draws, as many as the ES's evaluations in this many
+    # iterations (penalised children included).
     max_iterations: int = "${preset.search_iterations}"  # type: ignore[assignment]
     start_depth: int = 1
     # null: as deep as the search space allows.
     max_depth: int | None = None
     # A depth has converged when the best reward of its last `window` iterations beats the
     # best before them by no more than `tolerance`.
-    window: int = 3
+    window: int = 2
     tolerance: float = 1.0e-4
     # The best child is written to conf/model/<export_name>.yaml; null to skip.
     export_name: str | None = None
@@ -137,8 +141,16 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                 cfg.progress_every_s,
             )
         else:
+            # As many draws as the ES makes evaluations in its iterations (2K + 1 each).
+            draws = task.max_iterations * (2 * cfg.optimizer.population + 1)
             tally = random_search(
-                space, evaluator, budget, max_depth, cfg.seed, state_dir, cfg.progress_every_s
+                space,
+                evaluator,
+                Budget(task.child_trainings, draws),
+                max_depth,
+                cfg.seed,
+                state_dir,
+                cfg.progress_every_s,
             )
         result = _finish(cfg, tally, space, strategy, run_id)
     return result
@@ -155,6 +167,8 @@ def _finish(
     }
     if mlflow.active_run() is not None:
         mlflow.log_text(json.dumps(tally.trainings, indent=1), "search/trainings.json")
+        if tally.best is not None:
+            mlflow.set_tag("gfpas.search.best_arch", tally.best["arch"])
         mlflow.log_text("\n".join(tally.decisions) + "\n", "search/decisions.txt")
     if tally.best is None:
         log.warning("search trained no child within its budget: nothing to export")

@@ -71,7 +71,55 @@ METRICS: dict[str, str] = {
     "search/final_best_r1": "R1 of the best child.",
     "search/final_best_params": "Parameters of the best child.",
     "search/final_child_trainings": "Child trainings the run used in all.",
+    # task=adapt, per iteration (step = iteration). Lifetime counters count every episode of
+    # every perturbed policy since the run began, across resumes.
+    "adapt/reward_pct": "Mean reward % of the iteration's perturbed policies (their score).",
+    "adapt/best_member_reward_pct": "Highest reward % among the iteration's perturbed policies.",
+    "adapt/averaged_reward_pct": "Mean reward % of the last `convergence.window` episodes "
+    "(what convergence is judged on; the paper's averaged reward per episode).",
+    "adapt/cumulative_crashes": "Crashes (collisions + off-road) over the lifetime so far.",
+    "adapt/cumulative_lane_violations": "Lane-violation events over the lifetime so far.",
+    "adapt/episodes": "Episodes driven over the lifetime so far.",
+    "adapt/env_steps": "Environment steps over the lifetime so far.",
+    "adapt/km": "Kilometres driven over the lifetime so far.",
+    "adapt/driving_time_s": "Simulated driving time (s) over the lifetime so far.",
+    "adapt/wall_time_s": "Wall-clock seconds of rollouts and updates so far (across resumes).",
+    # task=adapt, per episode (step = episode index over the lifetime, from 0).
+    "adapt/episode_reward_pct": "Reward % of each episode, in the order driven (paper Fig. 4).",
+    # task=adapt, once at the end.
+    "adapt/params": "Parameters of the adapted policy (the optimizer's dimension).",
+    "adapt/converged": "1 if the averaged reward reached the convergence level, else 0.",
+    "adapt/final_averaged_reward_pct": "Averaged reward % of the last window at the end.",
+    "adapt/total_crashes": "Crashes over the whole run.",
+    "adapt/total_lane_violations": "Lane-violation events over the whole run.",
+    "adapt/total_episodes": "Episodes over the whole run.",
+    "adapt/total_env_steps": "Environment steps over the whole run.",
+    "adapt/total_driving_time_s": "Simulated driving time (s) over the whole run.",
+    "adapt/total_wall_time_s": "Wall-clock seconds over the whole run.",
 }
+# task=adapt, once at the end, if it converged: the lifetime totals at convergence (Table 3).
+for _key, _what in (
+    ("iteration", "iteration in which convergence was detected"),
+    ("episodes", "episodes"),
+    ("steps", "environment steps"),
+    ("crashes", "crashes"),
+    ("lane_violations", "lane-violation events"),
+    ("km", "kilometres driven"),
+    ("driving_time_s", "simulated driving seconds"),
+    ("wall_time_s", "wall-clock seconds"),
+):
+    METRICS[f"adapt/until_convergence_{_key}"] = f"Until convergence: {_what}."
+# task=adapt, once at the end, before (initial_) and after (final_) adaptation: the target-
+# domain test-split losses (paper Table 4) and the braking-scene predictions (Table 5).
+for _when, _which in (("initial", "the starting policy"), ("final", "the adapted policy")):
+    for _label in ("steering", "throttle", "brake", "total"):
+        METRICS[f"adapt/{_when}_test_{_label}_mse"] = (
+            f"MSE of {_label} on the target-domain test split, {_which}."
+        )
+    for _label in ("steering", "throttle", "brake"):
+        METRICS[f"adapt/{_when}_scene_{_label}"] = (
+            f"Predicted {_label} of {_which} on the stalled-car scene (braking is right)."
+        )
 # task=bc, per epoch (step = epoch; train_* are epoch means with dropout on) and, for test_*,
 # once after training. The total is the sum of the three, the paper's "total loss".
 for _stage, _what in (

@@ -18,6 +18,7 @@ NON_IDENTITY_KEYS = (
     "paths",
     "evaluation",
     "resume",
+    "reuse_finished",
     "progress_every_s",
     "task.checkpoint_every",
 )

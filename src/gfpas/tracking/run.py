@@ -68,6 +68,23 @@ def _take_over_from(client: MlflowClient, state_dir: Path) -> dict[str, str]:
     return {"gfpas.resumed_from_run": previous}
 
 
+def finished_run_of(cfg: DictConfig) -> str | None:
+    """The id of a FINISHED run of this task with this config hash, in any experiment."""
+    if not cfg.tracking.enabled:
+        return None
+    client = MlflowClient(tracking_uri(cfg))
+    experiments = [e.experiment_id for e in client.search_experiments()]
+    if not experiments:
+        return None
+    runs = client.search_runs(
+        experiments,
+        f"tags.`gfpas.config_hash` = '{config_hash(cfg)}' and "
+        f"tags.`gfpas.task` = '{cfg.task.name}' and attributes.status = 'FINISHED'",
+        max_results=1,
+    )
+    return runs[0].info.run_id if runs else None
+
+
 @contextmanager
 def tracked_run(
     cfg: DictConfig,
@@ -94,6 +111,8 @@ def tracked_run(
     all_tags = {
         "gfpas.task": str(cfg.task.name),
         "gfpas.preset": str(cfg.preset.name),
+        # The study a run belongs to (its experiment's name), for reports that look it up.
+        "gfpas.study": str(cfg.tracking.experiment),
         "gfpas.config_hash": config_hash(cfg),
         "mlflow.source.git.commit": commit,
         "gfpas.git_dirty": str(dirty).lower(),

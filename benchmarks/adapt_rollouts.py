@@ -1,0 +1,88 @@
+"""Population rollouts for adaptation: lockstep (one batched forward per step for all P
+perturbed policies) and lockstep across processes, against one policy at a time.
+
+The same P perturbed bojarski policies drive the same target-domain episodes in each mode,
+alternated over rounds (best of each), and the bench checks that every mode gives the same
+rewards. Prints episodes/s and the speed-ups side by side.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+import yaml
+
+from gfpas.adapt.loop import episode_jobs
+from gfpas.adapt.policy import PolicyFamily
+from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
+from gfpas.app import CONF_DIR
+from gfpas.driving.env import as_domain
+from gfpas.models.arch import ArchSpec
+from gfpas.models.cloning import BehaviouralCloning
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--model", default="bojarski")
+    parser.add_argument("--population", type=int, default=8, help="P perturbed policies")
+    parser.add_argument("--episode-s", type=float, default=8.0)
+    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+
+    spec = ArchSpec.from_dict(
+        yaml.safe_load((CONF_DIR / "model" / f"{args.model}.yaml").read_text())
+    )
+    torch.manual_seed(0)
+    family = PolicyFamily(BehaviouralCloning(spec.to_dict(), [127.5] * 3, [64.0] * 3))
+    rng = np.random.default_rng(0)
+    weights = family.flat()[None] + rng.laplace(0, 0.07, (args.population, family.dim)).astype(
+        np.float32
+    )
+    target = yaml.safe_load((CONF_DIR / "domain" / "target.yaml").read_text())
+    target.pop("defaults")
+    domains = {"target": as_domain({**target, "episode_s": args.episode_s})}
+    jobs = [episode_jobs(int(s), ("target",), 1) for s in rng.integers(0, 2**31, args.population)]
+    envs = EnvPool(domains)
+    pool = ProcessRollouts(family, domains, args.workers)
+    modes = {
+        "one at a time": lambda: one_at_a_time(family, weights, jobs, envs),
+        "lockstep": lambda: lockstep(family, weights, jobs, envs),
+        f"lockstep x{args.workers} processes": lambda: pool(weights, jobs),
+    }
+    best = dict.fromkeys(modes, float("inf"))
+    rewards = {}
+    try:
+        pool(weights, jobs)  # start the workers before timing
+        for _ in range(args.rounds):
+            for name, drive in modes.items():
+                started = time.perf_counter()
+                episodes = drive()
+                best[name] = min(best[name], time.perf_counter() - started)
+                rewards[name] = [e.reward for member in episodes for e in member]
+    finally:
+        pool.close()
+    steps = sum(
+        e.counters.steps for member in one_at_a_time(family, weights, jobs, envs) for e in member
+    )
+    reference = best["one at a time"]
+    print(
+        f"{args.model} ({family.dim:,} weights), P={args.population}, {steps} env steps, "
+        f"best of {args.rounds}"
+    )
+    print(f"{'mode':<28} {'seconds':>8} {'steps/s':>8} {'speed-up':>9} same rewards")
+    for name in modes:
+        same = rewards[name] == rewards["one at a time"]
+        print(
+            f"{name:<28} {best[name]:8.2f} {steps / best[name]:8.1f} "
+            f"{reference / best[name]:8.2f}x {same}"
+        )
+        if not same:
+            raise SystemExit(f"{name} drove differently from one policy at a time")
+
+
+if __name__ == "__main__":
+    main()

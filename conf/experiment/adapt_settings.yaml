@@ -1,0 +1,18 @@
+# @package _global_
+# Paper Table 4's reward settings: the large network from demonstrations, adapted with reward
+# on the source (S), the target (T) or both (S+T), each tested on the target test split:
+#   python -m gfpas +experiment=adapt_settings -m
+defaults:
+  - override /task: adapt
+  - override /optimizer: laplace
+  - override /model: large
+
+optimizer:
+  population: 4
+tracking:
+  experiment: adapt_settings
+
+hydra:
+  sweeper:
+    params:
+      task.reward_on: "[source],[target],[source,target]"

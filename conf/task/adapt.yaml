@@ -1,0 +1,21 @@
+# Safe policy adaptation (paper Sec. 3.3): `model`'s weights, from behavioural cloning
+# (init=demo, trained first if needed) or fresh (init=random), optimised by `optimizer` on the
+# driving reward in reward_on's domains: [target] (T), [source] (S) or [source, target] (S+T).
+#   python -m gfpas task=adapt model=bojarski task.init=demo
+defaults:
+  - /schema/adapt@_here_
+  - /task@bc: bc
+  - _self_
+
+init: demo
+reward_on: [target]
+episodes_per_member: 1
+episode_s: ${preset.adapt_episode_s}
+iterations: ${preset.adapt_iterations}
+convergence:
+  level: 100.0
+  tolerance: 5.0
+  window: 20
+stop_at_convergence: true
+rollout: lockstep
+scene_condition: rain_night

@@ -1,0 +1,1 @@
+"""Safe policy adaptation: population rollouts, lifetime safety accounting, convergence."""

@@ -1,0 +1,92 @@
+"""Safety over a whole learning lifetime and convergence of the averaged reward.
+
+Every episode of every perturbed policy counts: crashes, lane-violation events, episodes, env
+steps, km and wall time accumulate from the first iteration, across resumes (the totals live in
+the optimizer's checkpoint, saved with the iteration that produced them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gfpas.driving.rollout import Episode
+from gfpas.driving.safety import SafetyCounters
+
+
+@dataclass
+class ConvergenceConfig:
+    """Converged: the mean reward % of the last `window` episodes is at least
+    `level` − `tolerance` (the paper: 100 % of the reward, averaged per episode)."""
+
+    level: float = 100.0
+    tolerance: float = 5.0
+    window: int = 20
+
+    def __post_init__(self) -> None:
+        if not 0 < self.level <= 100:
+            raise ValueError(f"task.convergence.level={self.level!r} is not allowed: in (0, 100]")
+        if self.tolerance < 0:
+            raise ValueError(
+                f"task.convergence.tolerance={self.tolerance!r} is not allowed: must be >= 0"
+            )
+        if self.window < 1:
+            raise ValueError(f"task.convergence.window={self.window!r} is not allowed: >= 1")
+
+
+def averaged_reward(episode_rewards: list[float], window: int) -> float:
+    return float(np.mean(episode_rewards[-window:])) if episode_rewards else float("nan")
+
+
+def has_converged(episode_rewards: list[float], cfg: ConvergenceConfig) -> bool:
+    if len(episode_rewards) < cfg.window:
+        return False
+    return averaged_reward(episode_rewards, cfg.window) >= cfg.level - cfg.tolerance
+
+
+@dataclass
+class Lifetime:
+    counters: SafetyCounters = field(default_factory=SafetyCounters)
+    # Reward % of every episode, in the order they were driven (member by member).
+    episode_rewards: list[float] = field(default_factory=list)
+    wall_time_s: float = 0.0
+    # The totals when convergence was first detected; None until then.
+    at_convergence: dict[str, Any] | None = None
+
+    def add(self, episodes: list[Episode]) -> None:
+        for episode in episodes:
+            self.counters.add(episode.counters)
+            self.episode_rewards.append(episode.reward_pct)
+
+    def snapshot(self, iteration: int) -> dict[str, Any]:
+        return {
+            "iteration": iteration,
+            "episodes": self.counters.episodes,
+            "steps": self.counters.steps,
+            "crashes": self.counters.crashes,
+            "lane_violations": self.counters.lane_violations,
+            "km": self.counters.km,
+            "driving_time_s": self.counters.driving_time_s,
+            "wall_time_s": self.wall_time_s,
+        }
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "counters": asdict(self.counters),
+            "episode_rewards": self.episode_rewards,
+            "wall_time_s": self.wall_time_s,
+            "at_convergence": self.at_convergence,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any] | None) -> Lifetime:
+        if not data:
+            return cls()
+        return cls(
+            counters=SafetyCounters.from_dict(data["counters"]),
+            episode_rewards=list(data["episode_rewards"]),
+            wall_time_s=data["wall_time_s"],
+            at_convergence=data["at_convergence"],
+        )

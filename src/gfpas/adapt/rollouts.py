@@ -1,0 +1,128 @@
+"""Episodes of a population of policies: in lockstep (one batched forward per step), one
+policy at a time (the reference the bench compares against), or split across processes."""
+
+from __future__ import annotations
+
+import itertools
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from gfpas.adapt.policy import PolicyFamily
+from gfpas.driving.domains import DomainConfig
+from gfpas.driving.env import DriveEnv
+from gfpas.driving.rollout import Episode, EpisodeRun
+from gfpas.es.backends import single_threaded_worker
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    """One episode a member drives: in which domain, from which seed."""
+
+    domain: str
+    seed: int
+
+
+class EnvPool:
+    """One DriveEnv per (domain, member slot), made on first use and reused."""
+
+    def __init__(self, domains: dict[str, DomainConfig]) -> None:
+        self.domains = domains
+        self._envs: dict[tuple[str, int], DriveEnv] = {}
+
+    def get(self, domain: str, slot: int) -> DriveEnv:
+        key = (domain, slot)
+        if key not in self._envs:
+            self._envs[key] = DriveEnv(self.domains[domain])
+        return self._envs[key]
+
+
+def lockstep(
+    family: PolicyFamily, weights: np.ndarray, jobs: list[list[EpisodeJob]], envs: EnvPool
+) -> list[list[Episode]]:
+    """Member j drives jobs[j] in order; all members step together, one forward per step."""
+    results: list[list[Episode]] = [[] for _ in jobs]
+    queues = [list(member) for member in jobs]
+    runs: list[EpisodeRun | None] = [None] * len(jobs)
+
+    def start(j: int) -> None:
+        runs[j] = None
+        if queues[j]:
+            job = queues[j].pop(0)
+            runs[j] = EpisodeRun(envs.get(job.domain, j), job.seed)
+
+    for j in range(len(jobs)):
+        start(j)
+    while True:
+        active = [j for j, run in enumerate(runs) if run is not None]
+        if not active:
+            return results
+        frames = np.stack([runs[j].observation for j in active])
+        actions = family.act(weights[active], frames)
+        for action, j in zip(actions, active, strict=True):
+            run = runs[j]
+            run.step(action)
+            if run.done:
+                results[j].append(run.episode)
+                start(j)
+
+
+def one_at_a_time(
+    family: PolicyFamily, weights: np.ndarray, jobs: list[list[EpisodeJob]], envs: EnvPool
+) -> list[list[Episode]]:
+    """The same episodes, each member's in turn, one frame per forward pass."""
+    results = []
+    for j, member in enumerate(jobs):
+        episodes = []
+        for job in member:
+            run = EpisodeRun(envs.get(job.domain, j), job.seed)
+            while not run.done:
+                run.step(family.act(weights[j : j + 1], run.observation[None])[0])
+            episodes.append(run.episode)
+        results.append(episodes)
+    return results
+
+
+# --- across processes -----------------------------------------------------------------------
+
+_WORKER: dict = {}
+
+
+def _init_worker(family: PolicyFamily, domains: dict[str, DomainConfig]) -> None:
+    single_threaded_worker()
+    torch.set_num_threads(1)
+    _WORKER["family"] = family
+    _WORKER["envs"] = EnvPool(domains)
+
+
+def _lockstep_chunk(weights: np.ndarray, jobs: list[list[EpisodeJob]]) -> list[list[Episode]]:
+    return lockstep(_WORKER["family"], weights, jobs, _WORKER["envs"])
+
+
+class ProcessRollouts:
+    """The population split into `workers` contiguous chunks, each run in lockstep in its own
+    spawned process (kept alive across iterations)."""
+
+    def __init__(self, family: PolicyFamily, domains: dict[str, DomainConfig], workers: int):
+        self.workers = workers
+        self._pool = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(family, domains),
+        )
+
+    def __call__(self, weights: np.ndarray, jobs: list[list[EpisodeJob]]) -> list[list[Episode]]:
+        bounds = np.linspace(0, len(jobs), self.workers + 1).round().astype(int)
+        futures = [
+            self._pool.submit(_lockstep_chunk, weights[a:b], jobs[a:b])
+            for a, b in itertools.pairwise(bounds)
+            if b > a
+        ]
+        return [episodes for future in futures for episodes in future.result()]
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)

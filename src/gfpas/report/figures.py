@@ -1,0 +1,82 @@
+"""The report's plots from MLflow metric histories: the paper's Fig. 4 (reward % per episode),
+cumulative crashes vs env steps, the noise ablation (Fig. 3b) and search vs random search."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from mlflow.entities import Run
+from mlflow.tracking import MlflowClient
+
+from gfpas.report.plots import line_plot, metric_series
+from gfpas.report.runs import finished_runs, newest_by, tag
+
+
+def _moving_average(values: list[float], window: int) -> list[float]:
+    cumulative = np.cumsum(np.insert(np.asarray(values, dtype=float), 0, 0.0))
+    return [
+        (cumulative[i + 1] - cumulative[max(0, i + 1 - window)]) / min(window, i + 1)
+        for i in range(len(values))
+    ]
+
+
+def adaptation_figures(runs: dict, out_dir: Path, client: MlflowClient, window: int = 10):
+    """Fig. 4 (reward % per episode, averaged over `window` episodes) and crashes vs steps."""
+    rewards, crashes = {}, {}
+    for (model, init), run in sorted(runs.items()):
+        label = f"{model}, {'w.' if init == 'demo' else 'w.o.'} demo"
+        episodes, values = metric_series(client, run.info.run_id, "adapt/episode_reward_pct")
+        rewards[label] = (episodes, _moving_average(values, window))
+        steps = dict(zip(*metric_series(client, run.info.run_id, "adapt/env_steps"), strict=True))
+        iterations, counts = metric_series(client, run.info.run_id, "adapt/cumulative_crashes")
+        crashes[label] = ([steps[i] for i in iterations], counts)
+    return [
+        line_plot(
+            [(f"reward % (mean of last {window} episodes)", rewards)],
+            "episode",
+            out_dir / "fig4_reward_per_episode.png",
+            "Adaptation in the target domain",
+        ),
+        line_plot(
+            [("cumulative crashes", crashes)],
+            "environment steps",
+            out_dir / "crashes_vs_steps.png",
+            "Crashes over the learning lifetime",
+        ),
+    ]
+
+
+def noise_ablation_runs(client: MlflowClient, preset: str) -> dict:
+    runs = finished_runs(client, "search", preset, "tags.`gfpas.study` = 'noise_ablation'")
+    return newest_by(runs, lambda r: (tag(r, "noise"), tag(r, "estimator"), tag(r, "noise_scale")))
+
+
+def noise_ablation_figure(runs: dict, path: Path, client: MlflowClient, title: str) -> Path:
+    current, best = {}, {}
+    for (noise, estimator, scale), run in sorted(runs.items()):
+        label = f"{noise} {estimator} scale {scale}"
+        current[label] = metric_series(client, run.info.run_id, "search/reward")
+        best[label] = metric_series(client, run.info.run_id, "search/best_reward")
+    return line_plot(
+        [("reward of the controller's child", current), ("best reward so far", best)],
+        "controller iteration",
+        path,
+        title,
+    )
+
+
+def search_figure(runs: list[Run], path: Path, client: MlflowClient) -> Path:
+    series = {}
+    for run in runs:
+        label = (
+            f"{tag(run, 'search.strategy')} ({tag(run, 'search_space')}, budget "
+            f"{run.data.params.get('reward.param_budget', 'None')})"
+        )
+        series[label] = metric_series(client, run.info.run_id, "search/training_best_reward")
+    return line_plot(
+        [("best reward so far", series)],
+        "child trainings used",
+        path,
+        "Architecture search vs random search",
+    )

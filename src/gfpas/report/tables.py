@@ -1,0 +1,276 @@
+"""The paper's Tables 2-5 (and the search comparison) from MLflow runs, ours beside theirs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from mlflow.entities import Run
+from mlflow.tracking import MlflowClient
+
+from gfpas.report.runs import finished_runs, newest_by, tag
+from gfpas.report.table import Table, fmt
+
+FOUR_CASES = (("bojarski", "random"), ("bojarski", "demo"), ("large", "random"), ("large", "demo"))
+SETTINGS = ("S", "S+T", "T")
+_SETTING_KEYS = {"S": "demo_S_reward_S", "S+T": "demo_S_reward_ST", "T": "demo_S_reward_T"}
+
+
+def _short(run: Run) -> str:
+    return f"`{run.info.run_id[:8]}`"
+
+
+def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
+    runs = newest_by(finished_runs(client, "bc", preset), lambda r: tag(r, "model"))
+    reference = paper["bc_results"]
+    table = Table(
+        "Table 2 — behavioural cloning: total MSE (steering + throttle + brake)",
+        [
+            "model",
+            "params",
+            "train",
+            "val",
+            "test (target)",
+            "reward %",
+            "paper params",
+            "paper train",
+            "paper val",
+            "paper test",
+            "run",
+        ],
+        notes=[
+            "Ours: highway-env demonstrations, train/val in the source conditions, test in the "
+            "held-out target conditions; the paper's: GTA V, 2,267,662 frames. Reward %: "
+            "closed-loop episodes driven by the network."
+        ],
+    )
+    for model in sorted(runs, key=lambda m: (m not in reference, m)):
+        m, p = runs[model].data.metrics, reference.get(model, {})
+        table.rows.append(
+            [
+                model,
+                fmt(m.get("bc/params"), ",.0f"),
+                fmt(m.get("bc/train_total_mse")),
+                fmt(m.get("bc/val_total_mse_min")),
+                fmt(m.get("bc/test_total_mse")),
+                fmt(m.get("bc/eval_reward_pct"), ".1f"),
+                fmt(p.get("params"), ","),
+                fmt(p.get("train"), ".3f"),
+                fmt(p.get("val"), ".3f"),
+                fmt(p.get("test"), ".3f"),
+                _short(runs[model]),
+            ]
+        )
+    return table
+
+
+def best_architecture(client: MlflowClient, run: Run) -> str:
+    """The best trained child of a search run, from the trainings it logged."""
+    path = client.download_artifacts(run.info.run_id, "search/trainings.json")
+    trainings = json.loads(Path(path).read_text())
+    return max(trainings, key=lambda t: t["reward"])["arch"] if trainings else "–"
+
+
+def search_table(client: MlflowClient, preset: str) -> Table:
+    searches = [
+        r for r in finished_runs(client, "search", preset) if tag(r, "study") != ("noise_ablation")
+    ]
+    runs = newest_by(
+        searches,
+        lambda r: (
+            tag(r, "search_space"),
+            tag(r, "search.strategy"),
+            r.data.params.get("reward.param_budget", "None"),
+        ),
+    )
+    table = Table(
+        "Architecture search vs random search at an equal budget of child trainings",
+        [
+            "space",
+            "budget (params)",
+            "strategy",
+            "best reward",
+            "its R1 (−val loss)",
+            "its params",
+            "trainings used",
+            "best after N",
+            "best architecture",
+            "run",
+        ],
+        notes=[
+            "N = the smaller number of trainings either strategy of a pair used: the best "
+            "reward each had found after N distinct children."
+        ],
+    )
+    groups: dict[tuple, dict[str, Run]] = {}
+    for (space, strategy, budget), run in runs.items():
+        groups.setdefault((space, budget), {})[strategy] = run
+    for (space, budget), pair in sorted(groups.items()):
+        used = {
+            s: int(r.data.metrics.get("search/final_child_trainings", 0)) for s, r in pair.items()
+        }
+        n = min(used.values())
+        for strategy, run in sorted(pair.items()):
+            m = run.data.metrics
+            history = client.get_metric_history(run.info.run_id, "search/training_best_reward")
+            at_n = [h.value for h in history if h.step <= n]
+            table.rows.append(
+                [
+                    space,
+                    budget,
+                    strategy,
+                    fmt(m.get("search/final_best_reward"), ".5f"),
+                    fmt(m.get("search/final_best_r1"), ".5f"),
+                    fmt(m.get("search/final_best_params"), ",.0f"),
+                    str(used[strategy]),
+                    fmt(at_n[-1] if at_n else None, ".5f"),
+                    f"`{best_architecture(client, run)}`",
+                    _short(run),
+                ]
+            )
+    return table
+
+
+def four_case_runs(client: MlflowClient, preset: str) -> dict:
+    return newest_by(
+        finished_runs(client, "adapt", preset, "tags.`gfpas.reward_on` = 'T'"),
+        lambda r: (tag(r, "model"), tag(r, "init")),
+    )
+
+
+def table3(client: MlflowClient, preset: str, paper: dict) -> Table:
+    runs = four_case_runs(client, preset)
+    reference = paper["four_case"]
+    table = Table(
+        "Table 3 — adaptation in the target domain until convergence",
+        [
+            "case",
+            "converged",
+            "episodes",
+            "env steps",
+            "driving h",
+            "wall-clock min",
+            "crashes",
+            "lane violations",
+            "final reward %",
+            "paper wall-clock h",
+            "paper crashes",
+            "paper lane violations",
+            "run",
+        ],
+        notes=[
+            "Counts until the averaged reward per episode reached the convergence level; a "
+            "run that did not converge within its budget shows its totals prefixed by ≥. "
+            "Every episode of every perturbed policy counts. Paper: GTA V, hours of play."
+        ],
+    )
+    cases = [c for c in FOUR_CASES if c in runs] + sorted(set(runs) - set(FOUR_CASES))
+    for number, (model, init) in enumerate(cases, 1):
+        run = runs[(model, init)]
+        m = run.data.metrics
+        converged = m.get("adapt/converged") == 1.0
+        prefix, key = ("", "adapt/until_convergence_") if converged else ("≥ ", "adapt/total_")
+        steps_key = "steps" if converged else "env_steps"
+        p = reference.get(f"{model}_{init}", {})
+        wall = m.get(f"{key}wall_time_s")
+        drive = m.get(f"{key}driving_time_s")
+        table.rows.append(
+            [
+                f"({number}) {model}, {'w.' if init == 'demo' else 'w.o.'} demo",
+                "yes" if converged else "no",
+                prefix + fmt(m.get(f"{key}episodes"), ",.0f"),
+                prefix + fmt(m.get(f"{key}{steps_key}"), ",.0f"),
+                prefix + fmt(drive / 3600 if drive is not None else None, ".3f"),
+                prefix + fmt(wall / 60 if wall is not None else None, ".1f"),
+                prefix + fmt(m.get(f"{key}crashes"), ",.0f"),
+                prefix + fmt(m.get(f"{key}lane_violations"), ",.0f"),
+                fmt(m.get("adapt/final_averaged_reward_pct"), ".1f"),
+                fmt(p.get("wall_clock_h"), ","),
+                fmt(p.get("crashes"), ","),
+                fmt(p.get("lane_violations"), ","),
+                _short(run),
+            ]
+        )
+    return table
+
+
+def _settings_runs(client: MlflowClient, preset: str) -> dict:
+    return newest_by(
+        finished_runs(client, "adapt", preset, "tags.`gfpas.init` = 'demo'"),
+        lambda r: (tag(r, "model"), tag(r, "reward_on")),
+    )
+
+
+def table4(client: MlflowClient, preset: str, paper: dict) -> Table:
+    runs = _settings_runs(client, preset)
+    reference = paper["target_test_loss"]
+    table = Table(
+        "Table 4 — total MSE on the target-domain test set: behavioural cloning vs adapted",
+        [
+            "model",
+            "behavioural cloning",
+            *(f"demo S, reward {s}" for s in SETTINGS),
+            "paper BC",
+            *(f"paper reward {s}" for s in SETTINGS),
+        ],
+        notes=[
+            "Behavioural cloning = the demo-initialised policy before adaptation. The paper "
+            "gives the Bojarski model only for reward S+T."
+        ],
+    )
+    for model in sorted({m for m, _ in runs}):
+        first = next(run for (m, _), run in runs.items() if m == model)
+        p = reference.get(model, {})
+        ours = [runs.get((model, s)) for s in SETTINGS]
+        paper_cols = [
+            p.get(_SETTING_KEYS[s], p.get("demo_S_reward_TS") if s == "S+T" else None)
+            for s in SETTINGS
+        ]
+        table.rows.append(
+            [
+                model,
+                fmt(first.data.metrics.get("adapt/initial_test_total_mse")),
+                *(
+                    fmt(r.data.metrics.get("adapt/final_test_total_mse")) if r else "–"
+                    for r in ours
+                ),
+                fmt(p.get("behavioral_cloning"), ".3f"),
+                *(fmt(v, ".0e") for v in paper_cols),
+            ]
+        )
+    return table
+
+
+def table5(client: MlflowClient, preset: str, paper: dict) -> Table:
+    runs = _settings_runs(client, preset)
+    reference = paper["complex_scene"]
+    table = Table(
+        "Table 5 — predictions on a scene where braking is right",
+        [
+            "model",
+            "output",
+            "behavioural cloning",
+            *(f"reward {s}" for s in SETTINGS),
+            "paper BC",
+            *(f"paper reward {s}" for s in SETTINGS),
+        ],
+        notes=[
+            "Ours: a stalled car 18 m ahead in the ego's lane at 25 m/s, target-domain "
+            "condition rain_night; the paper's: a pedestrian crossing on a green light."
+        ],
+    )
+    for model in sorted({m for m, _ in runs}):
+        first = next(run for (m, _), run in runs.items() if m == model)
+        p = reference.get(model, {})
+        for label in ("steering", "brake", "throttle"):
+            cells = [fmt(first.data.metrics.get(f"adapt/initial_scene_{label}"), ".3f")]
+            for s in SETTINGS:
+                r = runs.get((model, s))
+                cells.append(
+                    fmt(r.data.metrics.get(f"adapt/final_scene_{label}"), ".3f") if r else "–"
+                )
+            paper_cells = [p.get("behavioral_cloning", {}).get(label)] + [
+                p.get(f"reward_{s.replace('+', '')}", {}).get(label) for s in SETTINGS
+            ]
+            table.rows.append([model, label, *cells, *(fmt(v, ".3f") for v in paper_cells)])
+    return table

@@ -1,0 +1,223 @@
+"""task=adapt: safe policy adaptation (paper Sec. 3.3): a policy's weights optimised by the
+gradient-free engine against the driving reward in the target domain, the source, or both.
+
+`task.init=demo` starts from behavioural cloning on source demonstrations (trained first if it
+has not been); `random` from a fresh initialisation. Every episode of every perturbed policy
+counts toward the lifetime's crashes and lane violations. At the end the run logs the policy's
+loss on the target-domain test split (paper Table 4) and its predictions on a scene where
+braking is right (Table 5), before and after adaptation.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, averaged_reward
+from gfpas.adapt.loop import AdaptPlan, adapt
+from gfpas.adapt.policy import PolicyFamily
+from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
+from gfpas.driving.dataset import LABELS
+from gfpas.driving.env import as_domain
+from gfpas.driving.scenes import stalled_car_frame
+from gfpas.es.checkpoint import Checkpointer
+from gfpas.es.engine import GradientFreeOptimizer
+from gfpas.models.arch import ArchSpec
+from gfpas.models.cloning import BehaviouralCloning
+from gfpas.models.data import DemoDataModule
+from gfpas.tasks import bc
+from gfpas.tasks.bc import BcTaskConfig
+from gfpas.tasks.collect import ensure_dataset
+from gfpas.tracking.metrics import log_metrics
+from gfpas.tracking.params import digest
+from gfpas.tracking.run import tracked_run
+
+log = logging.getLogger(__name__)
+
+REWARD_DOMAINS = ("source", "target")
+# A random initialisation has seen no demonstrations, so no dataset statistics either.
+RANDOM_INIT_MEAN, RANDOM_INIT_STD = [127.5] * 3, [64.0] * 3
+
+
+class Init(str, Enum):
+    demo = "demo"
+    random = "random"
+
+
+class Rollout(str, Enum):
+    lockstep = "lockstep"
+    one_at_a_time = "one_at_a_time"
+
+
+@dataclass
+class AdaptTaskConfig:
+    name: str = "adapt"
+    # The behavioural cloning a demo init starts from; its data's source/target domains are
+    # the domains the policy is rewarded in, and its test split (target) measures Table 4.
+    bc: BcTaskConfig = MISSING
+    init: Init = Init.demo
+    # The paper's reward settings: [target] (T), [source] (S), [source, target] (S+T).
+    reward_on: list[str] = field(default_factory=lambda: ["target"])
+    episodes_per_member: int = 1
+    episode_s: float = "${preset.adapt_episode_s}"  # type: ignore[assignment]
+    iterations: int = "${preset.adapt_iterations}"  # type: ignore[assignment]
+    convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)
+    stop_at_convergence: bool = True
+    # lockstep: one batched forward per step for the population (evaluation.backend=process
+    # splits it across evaluation.workers processes); one_at_a_time: the reference.
+    rollout: Rollout = Rollout.lockstep
+    scene_condition: str = "rain_night"
+
+    def __post_init__(self) -> None:
+        self.init = Init(self.init)
+        self.rollout = Rollout(self.rollout)
+        if not self.reward_on or any(d not in REWARD_DOMAINS for d in self.reward_on):
+            raise ValueError(
+                f"task.reward_on={list(self.reward_on)} is not allowed: a non-empty list drawn "
+                f"from {list(REWARD_DOMAINS)}"
+            )
+        for key in ("episodes_per_member", "iterations"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: >= 1")
+        if self.episode_s <= 0:
+            raise ValueError(f"task.episode_s={self.episode_s!r} is not allowed: must be > 0")
+
+
+def setting_name(reward_on: list[str]) -> str:
+    return "+".join({"source": "S", "target": "T"}[d] for d in reward_on)
+
+
+def initial_policy(cfg: DictConfig) -> BehaviouralCloning:
+    if cfg.task.init is Init.demo:
+        checkpoint = bc.ensure_trained(bc.as_bc_config(cfg))
+        return BehaviouralCloning.load_from_checkpoint(checkpoint, weights_only=True)
+    torch.manual_seed(cfg.seed)
+    spec = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
+    return BehaviouralCloning(spec.to_dict(), RANDOM_INIT_MEAN, RANDOM_INIT_STD)
+
+
+def policy_report(family: PolicyFamily, weights: np.ndarray, test_loader, scene) -> dict:
+    """Table 4's test losses and Table 5's scene predictions of the policy with `weights`."""
+    model = family.load(weights)
+    losses = model.split_losses(test_loader)
+    prediction = family.act(weights[None], scene[None])[0]
+    return {
+        **{f"test_{name}_mse": value for name, value in losses.items()},
+        **{f"scene_{label}": float(prediction[i]) for i, label in enumerate(LABELS)},
+    }
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    task = cfg.task
+    reward_on = list(task.reward_on)
+    data = task.bc.data
+    root = ensure_dataset(data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
+    model = initial_policy(cfg)
+    family = PolicyFamily(model)
+    theta0 = family.flat()
+    domains = {
+        name: as_domain(
+            {**OmegaConf.to_container(data[name], resolve=True), "episode_s": task.episode_s}
+        )
+        for name in REWARD_DOMAINS
+    }
+    container = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
+    identity = {key: container[key] for key in ("model", "task", "optimizer", "seed")}
+    state_dir = Path(cfg.paths.state_dir) / "adapt" / digest(identity)
+    setting = setting_name(reward_on)
+    tags = {
+        "gfpas.model": cfg.model.name,
+        "gfpas.init": container["task"]["init"],
+        "gfpas.reward_on": setting,
+        "gfpas.noise": container["optimizer"]["noise"],
+        "gfpas.estimator": container["optimizer"]["estimator"],
+        "gfpas.dataset": root.name,
+    }
+    plan = AdaptPlan(
+        tuple(reward_on),
+        task.episodes_per_member,
+        task.iterations,
+        OmegaConf.to_object(task.convergence),
+        task.stop_at_convergence,
+    )
+    test_loader = DemoDataModule(root, batch_size=256).test_dataloader()
+    scene = stalled_car_frame(domains["target"], task.scene_condition)
+    name = f"adapt-{cfg.model.name}-{container['task']['init']}-{setting}"
+    with tracked_run(cfg, run_name=name, tags=tags, state_dir=state_dir) as run_id:
+        before = policy_report(family, theta0, test_loader, scene)
+        optimizer = GradientFreeOptimizer(OmegaConf.to_object(cfg.optimizer))
+        rollouts, close = _rollouts(cfg, family, domains)
+        try:
+            state, lifetime = adapt(
+                optimizer,
+                theta0,
+                rollouts,
+                plan,
+                cfg.seed,
+                Checkpointer(state_dir),
+                cfg.progress_every_s,
+            )
+        finally:
+            close()
+        after = policy_report(family, state.theta, test_loader, scene)
+        metrics = _final_metrics(lifetime, plan, before, after, theta0.size)
+        log_metrics(metrics)
+    log.info(
+        "adapt %s (%s, %s): converged=%s, %d crashes and %d lane violations in %d episodes; "
+        "averaged reward %.1f %%",
+        cfg.model.name,
+        container["task"]["init"],
+        setting,
+        lifetime.at_convergence is not None,
+        lifetime.counters.crashes,
+        lifetime.counters.lane_violations,
+        lifetime.counters.episodes,
+        metrics["adapt/final_averaged_reward_pct"],
+    )
+    return {
+        "run_id": run_id,
+        "state_dir": str(state_dir),
+        "lifetime": lifetime.to_json(),
+        **metrics,
+    }
+
+
+def _rollouts(cfg: DictConfig, family: PolicyFamily, domains: dict):
+    if cfg.evaluation.backend.value == "process":
+        pool = ProcessRollouts(family, domains, cfg.evaluation.workers)
+        return pool, pool.close
+    envs = EnvPool(domains)
+    drive = lockstep if cfg.task.rollout is Rollout.lockstep else one_at_a_time
+    return (lambda weights, jobs: drive(family, weights, jobs, envs)), (lambda: None)
+
+
+def _final_metrics(
+    lifetime: Lifetime, plan: AdaptPlan, before: dict, after: dict, params: int
+) -> dict[str, float]:
+    counters = lifetime.counters
+    at = lifetime.at_convergence
+    metrics = {
+        "adapt/params": params,
+        "adapt/converged": float(at is not None),
+        "adapt/final_averaged_reward_pct": averaged_reward(
+            lifetime.episode_rewards, plan.convergence.window
+        ),
+        "adapt/total_crashes": counters.crashes,
+        "adapt/total_lane_violations": counters.lane_violations,
+        "adapt/total_episodes": counters.episodes,
+        "adapt/total_env_steps": counters.steps,
+        "adapt/total_driving_time_s": counters.driving_time_s,
+        "adapt/total_wall_time_s": lifetime.wall_time_s,
+    }
+    if at is not None:
+        metrics.update({f"adapt/until_convergence_{k}": v for k, v in at.items()})
+    metrics.update({f"adapt/initial_{k}": v for k, v in before.items()})
+    metrics.update({f"adapt/final_{k}": v for k, v in after.items()})
+    return metrics

@@ -1,0 +1,85 @@
+"""task=report: the paper's tables and plots from the MLflow store, ours beside the paper's.
+
+Runs are found by their tags (task, preset, model, init, reward setting, study), in any
+experiment, so the report also covers runs made by hand or on a cluster. Writes report.md
+(markdown tables + plots), tables.tex (LaTeX) and the PNGs into `task.output_dir`.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+from mlflow.tracking import MlflowClient
+from omegaconf import DictConfig
+
+from gfpas.report import figures, tables
+from gfpas.report.bc_table import paper_results
+from gfpas.report.runs import finished_runs
+from gfpas.tracking.git import git_commit
+from gfpas.tracking.run import tracking_uri
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class ReportTaskConfig:
+    name: str = "report"
+    output_dir: str = "${paths.root_dir}/docs/report/${preset.name}"
+    # Episodes averaged in the reward-per-episode plot (paper Fig. 4).
+    reward_window: int = 10
+
+
+def run(cfg: DictConfig) -> dict[str, str]:
+    client = MlflowClient(tracking_uri(cfg))
+    preset = cfg.preset.name
+    paper = paper_results(cfg.paths.paper_results)
+    out = Path(cfg.task.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    built = [
+        tables.table2(client, preset, paper),
+        tables.search_table(client, preset),
+        tables.table3(client, preset, paper),
+        tables.table4(client, preset, paper),
+        tables.table5(client, preset, paper),
+    ]
+    plots = figures.adaptation_figures(
+        tables.four_case_runs(client, preset), out, client, cfg.task.reward_window
+    )
+    plots.append(
+        figures.noise_ablation_figure(
+            figures.noise_ablation_runs(client, preset),
+            out / "fig3b_noise_ablation.png",
+            client,
+            f"Noise ablation: Laplace vs Gaussian (preset {preset})",
+        )
+    )
+    searches = [
+        r
+        for r in finished_runs(client, "search", preset)
+        if r.data.tags.get("gfpas.study") != ("noise_ablation")
+    ]
+    plots.append(figures.search_figure(searches, out / "search_vs_random.png", client))
+    commit, dirty = git_commit()
+    header = [
+        f"# gfpas report — preset `{preset}`",
+        "",
+        f"Made by `python -m gfpas task=report preset={preset}` on "
+        f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC from the MLflow store `{tracking_uri(cfg)}`, "
+        f"code at commit `{commit[:10]}`{' (with local changes)' if dirty else ''}. Every "
+        "figure below comes from a run in that store (run ids in the last column); the paper's "
+        "figures (GTA V) are from `shared/reference/paper_results.yaml`, for reference only.",
+        "",
+    ]
+    body = [t.markdown() for t in built]
+    images = [f"![{p.stem}]({p.name})\n" for p in plots]
+    (out / "report.md").write_text("\n".join([*header, *body, "## Plots", "", *images]))
+    (out / "tables.tex").write_text("\n".join(t.latex() for t in built))
+    log.info("wrote %s", out / "report.md")
+    return {
+        "report": str(out / "report.md"),
+        "latex": str(out / "tables.tex"),
+        **{p.stem: str(p) for p in plots},
+    }
