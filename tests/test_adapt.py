@@ -129,7 +129,14 @@ def test_batched_and_single_rollouts_drive_identically():
     batched = lockstep(family, weights, jobs, EnvPool(SHORT))
     single = one_at_a_time(family, weights, jobs, EnvPool(SHORT))
     assert [[e.reward for e in m] for m in batched] == [[e.reward for e in m] for m in single]
-    assert [[e.counters for e in m] for m in batched] == [[e.counters for e in m] for m in single]
+    # Counted events are equal; distances agree to float32 rounding of the actions.
+    events = ("collisions", "off_road", "lane_violations", "episodes", "steps")
+    flat = [[e for m in result for e in m] for result in (batched, single)]
+    for ours, reference in zip(*flat, strict=True):
+        assert [getattr(ours.counters, k) for k in events] == [
+            getattr(reference.counters, k) for k in events
+        ]
+        assert ours.counters.distance_m == pytest.approx(reference.counters.distance_m, rel=1e-5)
     pool = ProcessRollouts(family, SHORT, workers=2)
     try:
         spread = pool(weights, jobs)

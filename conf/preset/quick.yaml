@@ -13,11 +13,11 @@ collect_episode_s: 40.0
 expert_eval_episodes: 50
 bc_epochs: 5
 bc_eval_episodes: 10
-search_child_trainings: 30
-search_ablation_child_trainings: 12
+search_child_trainings: 20
+search_ablation_child_trainings: 8
 search_iterations: 40
-search_child_epochs: 5
-search_child_train_frames: 1000
+search_child_epochs: 4
+search_child_train_frames: 800
 search_child_val_frames: 400
 adapt_iterations: 8
 adapt_episode_s: 20.0
