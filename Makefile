@@ -25,10 +25,7 @@ install: $(VENV)/.installed ## Create .venv with torch (CPU) and gfpas + dev too
 reproduce-tables: install ## The paper's study end to end + report in docs/report/$(PRESET) (PRESET=smoke|quick|paper)
 	$(PY) -m gfpas.pipeline --preset $(PRESET)
 
-run: install ## Main job so far: demonstrations, the expert's bar, the engine's sweep (PRESET=smoke|quick|paper)
-	$(PY) -m gfpas task=collect preset=$(PRESET)
-	$(PY) -m gfpas task=expert_eval preset=$(PRESET)
-	$(PY) -m gfpas +experiment=es_noise_compare preset=$(PRESET) hydra/launcher=local -m
+run: reproduce-tables ## Alias of reproduce-tables
 
 test: install ## Fast tests (what CI runs); skips tests marked slow
 	$(PY) -m pytest

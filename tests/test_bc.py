@@ -79,18 +79,3 @@ def test_a_killed_training_resumes_from_its_last_checkpoint(tmp_path, run_cli, s
     resumed = next(r for r in runs if r.info.status == "FINISHED")
     epochs = [m.step for m in store.get_metric_history(resumed.info.run_id, "bc/train_total_mse")]
     assert epochs and epochs[0] >= killed_at - 1 and epochs[-1] == 199
-
-
-def test_table_2_names_preset_and_sits_beside_the_papers_numbers(make_cfg, tmp_path):
-    from tests.conftest import REPO
-
-    paper = str(REPO.parent / "shared" / "reference" / "paper_results.yaml")
-    trained = run_task(make_cfg(*TINY, "task.eval_episodes=1"))
-    text = run_task(make_cfg("task=bc_table", "preset=smoke", f"paths.paper_results={paper}"))
-    assert "preset `smoke`" in text and "| tiny | 11,499 |" in text
-    assert trained["run_id"][:8] in text
-    assert "| paper test |" in text.splitlines()[6]
-    assert "| tiny | 11,499 |" in text and "| – | – | – | – |" in text  # not a paper model
-    assert (tmp_path / "reports" / "table2_smoke.md").read_text() == text
-    with pytest.raises(LookupError, match="no finished task=bc runs at preset=quick"):
-        run_task(make_cfg("task=bc_table", "preset=quick", f"paths.paper_results={paper}"))

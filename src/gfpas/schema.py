@@ -22,7 +22,6 @@ from gfpas.models.space import SearchSpace
 from gfpas.search.reward import RewardConfig
 from gfpas.tasks.adapt import AdaptTaskConfig
 from gfpas.tasks.bc import BcTaskConfig
-from gfpas.tasks.bc_table import BcTableTaskConfig
 from gfpas.tasks.collect import CollectTaskConfig
 from gfpas.tasks.describe import DescribeTaskConfig
 from gfpas.tasks.es_bench import EsBenchTaskConfig
@@ -142,7 +141,6 @@ TASK_SCHEMAS: dict[str, type] = {
     "expert_eval": ExpertEvalTaskConfig,
     "describe": DescribeTaskConfig,
     "bc": BcTaskConfig,
-    "bc_table": BcTableTaskConfig,
     "search": SearchTaskConfig,
     "adapt": AdaptTaskConfig,
     "report": ReportTaskConfig,

@@ -10,7 +10,6 @@ from omegaconf import DictConfig
 from gfpas.tasks import (
     adapt,
     bc,
-    bc_table,
     collect,
     describe,
     es_bench,
@@ -25,7 +24,6 @@ TASKS: dict[str, Callable[[DictConfig], Any]] = {
     "expert_eval": expert_eval.run,
     "describe": describe.run,
     "bc": bc.run,
-    "bc_table": bc_table.run,
     "search": search.run,
     "adapt": adapt.run,
     "report": report.run,

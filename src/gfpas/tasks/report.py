@@ -16,7 +16,7 @@ from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
 from gfpas.report import figures, tables
-from gfpas.report.bc_table import paper_results
+from gfpas.report.paper import paper_results
 from gfpas.report.runs import finished_runs
 from gfpas.tracking.git import git_commit
 from gfpas.tracking.run import tracking_uri
