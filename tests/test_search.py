@@ -182,6 +182,11 @@ def test_a_tiny_search_improves_on_its_first_iterate(make_cfg, store, tmp_path):
     # Every decision is in the run; the best child is exported as a model config.
     decisions = Path(store.download_artifacts(run.info.run_id, "search/decisions.txt"))
     assert "stop" in decisions.read_text()
+    iterations = json.loads(
+        Path(store.download_artifacts(run.info.run_id, "search/iterations.json")).read_text()
+    )
+    assert [i["reward"] for i in iterations] == pytest.approx(rewards)
+    assert all(i["arch"].endswith("out3") for i in iterations)
     exported = OmegaConf.load(tmp_path / "conf" / "model" / "found.yaml")
     assert exported.name == "found" and exported.search_space == "tiny"
     assert ArchSpec.from_dict(OmegaConf.to_container(exported)).canonical() == result["best_arch"]

@@ -108,6 +108,7 @@ def es_search(
             },
             step=info.iteration,
         )
+        tally.log_iteration(info.iteration, depth, center)
         _set_arch_tag(center_spec)
         extra.update(history=history)
         if len(tally.used) >= budget.child_trainings:
@@ -183,6 +184,7 @@ def random_search(
             },
             step=step,
         )
+        tally.log_iteration(step, depth, evaluation)
         step += 1
         saved = {"step": step, "rng_state": rng.bit_generator.state, "tally": tally.to_json()}
         state_dir.mkdir(parents=True, exist_ok=True)

@@ -23,6 +23,8 @@ class Tally:
     evaluations: int = 0
     best: dict[str, Any] | None = None
     decisions: list[str] = field(default_factory=list)
+    # Per iteration (es) or draw (random): the child it scored, as an ArchSpec string.
+    iterations: list[dict[str, Any]] = field(default_factory=list)
 
     @classmethod
     def from_json(cls, data: dict[str, Any] | None) -> Tally:
@@ -52,6 +54,17 @@ class Tally:
                 },
                 step=len(self.trainings),
             )
+
+    def log_iteration(self, step: int, depth: int, evaluation: Evaluation) -> None:
+        self.iterations.append(
+            {
+                "step": step,
+                "depth": depth,
+                "arch": evaluation.arch,
+                "reward": evaluation.reward,
+                "status": evaluation.status,
+            }
+        )
 
     def decide(self, message: str) -> None:
         self.decisions.append(message)

@@ -167,6 +167,7 @@ def _finish(
     }
     if mlflow.active_run() is not None:
         mlflow.log_text(json.dumps(tally.trainings, indent=1), "search/trainings.json")
+        mlflow.log_text(json.dumps(tally.iterations, indent=1), "search/iterations.json")
         if tally.best is not None:
             mlflow.set_tag("gfpas.search.best_arch", tally.best["arch"])
         mlflow.log_text("\n".join(tally.decisions) + "\n", "search/decisions.txt")
