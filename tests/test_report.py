@@ -80,3 +80,10 @@ def test_tables_write_markdown_and_latex():
     assert r"large\_net & 0.1 \\" in latex and r"5 \% \& more" in latex
     assert latex_escape("a_b#c") == r"a\_b\#c"
     assert "(no runs found)" in Table("empty", ["a", "b"]).markdown()
+
+
+def test_a_missing_paper_file_leaves_the_papers_columns_empty(tmp_path, caplog):
+    from gfpas.report.paper import paper_results
+
+    assert paper_results(tmp_path / "nowhere.yaml") == {}
+    assert "paths.paper_results" in caplog.text

@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from gfpas import schema
 from gfpas.tasks import run_task
 from gfpas.tracking.run import finished_run_of
-from gfpas.tracking.store import project_root
+from gfpas.tracking.store import checkout_root, project_root
 
 log = logging.getLogger(__name__)
 
@@ -29,6 +29,7 @@ CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 # highway-env renders through pygame: "dummy" silently draws all-black frames.
 os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 OmegaConf.register_new_resolver("gfpas.project_root", project_root, replace=True)
+OmegaConf.register_new_resolver("gfpas.checkout_root", checkout_root, replace=True)
 schema.register()
 
 

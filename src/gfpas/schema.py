@@ -43,8 +43,8 @@ class PathsConfig:
     state_dir: str = "${paths.root_dir}/state"
     # Stage outputs that later tasks read (demonstrations), keyed by the config that made them.
     data_dir: str = "${paths.root_dir}/data"
-    # The paper's figures, for side-by-side reports (shared/ lies beside the checkout).
-    paper_results: str = "${gfpas.project_root:}/../shared/reference/paper_results.yaml"
+    # The paper's figures, for side-by-side reports (shared/ lies beside the source checkout).
+    paper_results: str = "${gfpas.checkout_root:}/../shared/reference/paper_results.yaml"
 
 
 @dataclass

@@ -22,7 +22,7 @@ def _short(run: Run) -> str:
 
 def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
     runs = newest_by(finished_runs(client, "bc", preset), lambda r: tag(r, "model"))
-    reference = paper["bc_results"]
+    reference = paper.get("bc_results", {})
     table = Table(
         "Table 2 — behavioural cloning: total MSE (steering + throttle + brake)",
         [
@@ -140,7 +140,7 @@ def four_case_runs(client: MlflowClient, preset: str) -> dict:
 
 def table3(client: MlflowClient, preset: str, paper: dict) -> Table:
     runs = four_case_runs(client, preset)
-    reference = paper["four_case"]
+    reference = paper.get("four_case", {})
     table = Table(
         "Table 3 — adaptation in the target domain until convergence",
         [
@@ -203,7 +203,7 @@ def _settings_runs(client: MlflowClient, preset: str) -> dict:
 
 def table4(client: MlflowClient, preset: str, paper: dict) -> Table:
     runs = _settings_runs(client, preset)
-    reference = paper["target_test_loss"]
+    reference = paper.get("target_test_loss", {})
     table = Table(
         "Table 4 — total MSE on the target-domain test set: behavioural cloning vs adapted",
         [
@@ -243,7 +243,7 @@ def table4(client: MlflowClient, preset: str, paper: dict) -> Table:
 
 def table5(client: MlflowClient, preset: str, paper: dict) -> Table:
     runs = _settings_runs(client, preset)
-    reference = paper["complex_scene"]
+    reference = paper.get("complex_scene", {})
     table = Table(
         "Table 5 — predictions on a scene where braking is right",
         [

@@ -70,7 +70,12 @@ def run(cfg: DictConfig) -> dict[str, str]:
         f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC from the MLflow store `{tracking_uri(cfg)}`, "
         f"code at commit `{commit[:10]}`{' (with local changes)' if dirty else ''}. Every "
         "figure below comes from a run in that store (run ids in the last column); the paper's "
-        "figures (GTA V) are from `shared/reference/paper_results.yaml`, for reference only.",
+        "figures (GTA V) are from `shared/reference/paper_results.yaml`, for reference only"
+        + (
+            "."
+            if paper
+            else f" (not found at `{cfg.paths.paper_results}`: those columns are empty)."
+        ),
         "",
     ]
     body = [t.markdown() for t in built]

@@ -20,6 +20,13 @@ def project_root() -> str:
     return str(Path.cwd())
 
 
+def checkout_root() -> str:
+    """The source checkout this package runs from (else the cwd), whatever GFPAS_ROOT says."""
+    if (_PACKAGE_CHECKOUT_ROOT / "pyproject.toml").exists():
+        return str(_PACKAGE_CHECKOUT_ROOT)
+    return str(Path.cwd())
+
+
 def absolute_tracking_uri(uri: str, base: str | Path) -> str:
     """Make a relative sqlite or file URI absolute against `base`.
 
