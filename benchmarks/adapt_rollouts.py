@@ -31,6 +31,9 @@ def main() -> None:
     parser.add_argument("--episode-s", type=float, default=8.0)
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--workers", type=int, default=2)
+    # Small enough that the perturbed policies coast along rather than crash at once, so the
+    # bench times driving, not resets.
+    parser.add_argument("--scale", type=float, default=0.01, help="Laplace perturbation scale")
     args = parser.parse_args()
 
     spec = ArchSpec.from_dict(
@@ -39,9 +42,9 @@ def main() -> None:
     torch.manual_seed(0)
     family = PolicyFamily(BehaviouralCloning(spec.to_dict(), [127.5] * 3, [64.0] * 3))
     rng = np.random.default_rng(0)
-    weights = family.flat()[None] + rng.laplace(0, 0.07, (args.population, family.dim)).astype(
-        np.float32
-    )
+    weights = family.flat()[None] + rng.laplace(
+        0, args.scale, (args.population, family.dim)
+    ).astype(np.float32)
     target = yaml.safe_load((CONF_DIR / "domain" / "target.yaml").read_text())
     target.pop("defaults")
     domains = {"target": as_domain({**target, "episode_s": args.episode_s})}
