@@ -11,4 +11,4 @@ task:
 optimizer:
   population: 2
 tracking:
-  experiment: search
+  experiment: search_large

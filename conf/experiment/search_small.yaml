@@ -14,4 +14,4 @@ reward:
 optimizer:
   population: 2
 tracking:
-  experiment: search
+  experiment: search_small
