@@ -31,23 +31,30 @@ def main() -> None:
     parser.add_argument("--episode-s", type=float, default=8.0)
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--workers", type=int, default=2)
-    # Small enough that the perturbed policies coast along rather than crash at once, so the
-    # bench times driving, not resets.
     parser.add_argument("--scale", type=float, default=0.01, help="Laplace perturbation scale")
+    # The straight highway by default: a policy that barely steers stays on it to the end.
+    parser.add_argument("--roads", nargs="+", default=["highway"], choices=["highway", "rural"])
     args = parser.parse_args()
 
     spec = ArchSpec.from_dict(
         yaml.safe_load((CONF_DIR / "model" / f"{args.model}.yaml").read_text())
     )
     torch.manual_seed(0)
-    family = PolicyFamily(BehaviouralCloning(spec.to_dict(), [127.5] * 3, [64.0] * 3))
+    model = BehaviouralCloning(spec.to_dict(), [127.5] * 3, [64.0] * 3)
+    # A policy that drives straight at light throttle (head: zero weights, bias (0, 0.3, 0)),
+    # so its perturbations drive for a while: the bench then times driving, not resets.
+    head = [m for m in model.net.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        head.weight.zero_()
+        head.bias.copy_(torch.tensor([0.0, 0.3, 0.0]))
+    family = PolicyFamily(model)
     rng = np.random.default_rng(0)
     weights = family.flat()[None] + rng.laplace(
         0, args.scale, (args.population, family.dim)
     ).astype(np.float32)
     target = yaml.safe_load((CONF_DIR / "domain" / "target.yaml").read_text())
     target.pop("defaults")
-    domains = {"target": as_domain({**target, "episode_s": args.episode_s})}
+    domains = {"target": as_domain({**target, "episode_s": args.episode_s, "roads": args.roads})}
     jobs = [episode_jobs(int(s), ("target",), 1) for s in rng.integers(0, 2**31, args.population)]
     envs = EnvPool(domains)
     pool = ProcessRollouts(family, domains, args.workers)
