@@ -131,6 +131,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     container = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
     identity = {key: container[key] for key in ("model", "task", "optimizer", "seed")}
     state_dir = Path(cfg.paths.state_dir) / "adapt" / digest(identity)
+    checkpointer = Checkpointer(state_dir)
+    if not cfg.resume:
+        checkpointer.path.unlink(missing_ok=True)
     setting = setting_name(reward_on)
     tags = {
         "gfpas.model": cfg.model.name,
@@ -161,7 +164,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                 rollouts,
                 plan,
                 cfg.seed,
-                Checkpointer(state_dir),
+                checkpointer,
                 cfg.progress_every_s,
             )
         finally:

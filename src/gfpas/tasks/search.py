@@ -105,10 +105,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     if task.strategy is Strategy.es:
         identity["optimizer"] = container["optimizer"]
     state_dir = Path(cfg.paths.state_dir) / "search" / digest(identity)
-    if not cfg.resume and state_dir.exists():
-        raise ValueError(
-            f"resume=false but {state_dir} holds an earlier search of this config: delete it"
-        )
+    if not cfg.resume:  # start over; the shared child cache stays
+        for name in ("es_state.npz", "random_state.json"):
+            (state_dir / name).unlink(missing_ok=True)
     max_depth = task.max_depth or grammar.max_depth(space)
     budget = Budget(task.child_trainings, task.max_iterations)
     strategy = container["task"]["strategy"]
