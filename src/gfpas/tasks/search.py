@@ -101,9 +101,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     controller_cfg: ControllerConfig = OmegaConf.to_object(task.controller)
     root = ensure_dataset(task.data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
     container = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
-    identity = {key: container[key] for key in ("task", "reward", "search_space", "seed")}
-    if task.strategy is Strategy.es:
-        identity["optimizer"] = container["optimizer"]
+    # The optimizer too for random search: its population sets the number of draws.
+    keys = ("task", "reward", "search_space", "optimizer", "seed")
+    identity = {key: container[key] for key in keys}
     state_dir = Path(cfg.paths.state_dir) / "search" / digest(identity)
     if not cfg.resume:  # start over; the shared child cache stays
         for name in ("es_state.npz", "random_state.json"):
