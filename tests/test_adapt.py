@@ -205,8 +205,6 @@ def test_a_killed_adaptation_resumes_with_exact_counters(make_cfg, monkeypatch, 
         run_task(make_cfg(*overrides))
     monkeypatch.setattr(loop.GradientFreeOptimizer, "tell", real)
     resumed = run_task(make_cfg(*overrides))
-    for result in (resumed, whole):
-        result["lifetime"].pop("wall_time_s")  # the one figure that depends on the machine
     assert resumed["lifetime"] == whole["lifetime"]
     assert resumed["adapt/total_crashes"] == whole["adapt/total_crashes"]
 

@@ -1,8 +1,9 @@
 """Safety over a whole learning lifetime and convergence of the averaged reward.
 
 Every episode of every perturbed policy counts: crashes, lane-violation events, episodes, env
-steps, km and wall time accumulate from the first iteration, across resumes (the totals live in
-the optimizer's checkpoint, saved with the iteration that produced them).
+steps and km accumulate from the first iteration, across resumes (the totals live in the
+optimizer's checkpoint, saved with the iteration that produced them; wall time is the
+optimizer state's own `wall_time_s`).
 """
 
 from __future__ import annotations
@@ -51,7 +52,6 @@ class Lifetime:
     counters: SafetyCounters = field(default_factory=SafetyCounters)
     # Reward % of every episode, in the order they were driven (member by member).
     episode_rewards: list[float] = field(default_factory=list)
-    wall_time_s: float = 0.0
     # The totals when convergence was first detected; None until then.
     at_convergence: dict[str, Any] | None = None
 
@@ -60,7 +60,7 @@ class Lifetime:
             self.counters.add(episode.counters)
             self.episode_rewards.append(episode.reward_pct)
 
-    def snapshot(self, iteration: int) -> dict[str, Any]:
+    def snapshot(self, iteration: int, wall_time_s: float) -> dict[str, Any]:
         return {
             "iteration": iteration,
             "episodes": self.counters.episodes,
@@ -69,14 +69,13 @@ class Lifetime:
             "lane_violations": self.counters.lane_violations,
             "km": self.counters.km,
             "driving_time_s": self.counters.driving_time_s,
-            "wall_time_s": self.wall_time_s,
+            "wall_time_s": wall_time_s,
         }
 
     def to_json(self) -> dict[str, Any]:
         return {
             "counters": asdict(self.counters),
             "episode_rewards": self.episode_rewards,
-            "wall_time_s": self.wall_time_s,
             "at_convergence": self.at_convergence,
         }
 
@@ -87,6 +86,5 @@ class Lifetime:
         return cls(
             counters=SafetyCounters.from_dict(data["counters"]),
             episode_rewards=list(data["episode_rewards"]),
-            wall_time_s=data["wall_time_s"],
             at_convergence=data["at_convergence"],
         )

@@ -88,13 +88,11 @@ def adapt(
         first = len(lifetime.episode_rewards)
         for member in episodes:
             lifetime.add(member)
-        elapsed = time.perf_counter() - started
-        lifetime.wall_time_s += elapsed
-        state = state.replace(wall_time_s=state.wall_time_s + elapsed)
+        state = state.replace(wall_time_s=state.wall_time_s + time.perf_counter() - started)
         if lifetime.at_convergence is None and has_converged(
             lifetime.episode_rewards, plan.convergence
         ):
-            lifetime.at_convergence = lifetime.snapshot(info.iteration)
+            lifetime.at_convergence = lifetime.snapshot(info.iteration, state.wall_time_s)
             log.info("converged at iteration %d: %s", info.iteration, lifetime.at_convergence)
         _log_iteration(state, info, lifetime, values, first, window)
         state = state.replace(extra={"lifetime": lifetime.to_json()})
@@ -120,7 +118,7 @@ def _log_iteration(state, info, lifetime: Lifetime, values, first: int, window: 
             "adapt/env_steps": counters.steps,
             "adapt/km": counters.km,
             "adapt/driving_time_s": counters.driving_time_s,
-            "adapt/wall_time_s": lifetime.wall_time_s,
+            "adapt/wall_time_s": state.wall_time_s,
         },
         step=info.iteration,
     )

@@ -76,7 +76,7 @@ def es_search(
     extra = dict(state.extra)
     tally = Tally.from_json(extra["tally"])
     progress = ProgressLine(
-        budget.child_trainings, "search", every_s=progress_every_s, start=len(tally.used)
+        budget.child_trainings, "search", every_s=progress_every_s, start=len(tally.trainings)
     )
     while not extra["done"]:
         depth = extra["depth"]
@@ -103,7 +103,7 @@ def es_search(
                 "search/r2": center.r2 if center.r2 is not None else float("nan"),
                 "search/depth": depth,
                 "search/best_reward": tally.best_reward,
-                "search/child_trainings": len(tally.used),
+                "search/child_trainings": len(tally.trainings),
                 "search/cache_hits": tally.cache_hits,
             },
             step=info.iteration,
@@ -111,10 +111,10 @@ def es_search(
         tally.log_iteration(info.iteration, depth, center)
         _set_arch_tag(center_spec)
         extra.update(history=history)
-        if len(tally.used) >= budget.child_trainings:
+        if len(tally.trainings) >= budget.child_trainings:
             extra.update(done=True)
             tally.decide(
-                f"stop at iteration {state.iteration}: {len(tally.used)} child "
+                f"stop at iteration {state.iteration}: {len(tally.trainings)} child "
                 f"trainings reach the budget of {budget.child_trainings}"
             )
         elif state.iteration >= budget.max_iterations:
@@ -125,7 +125,9 @@ def es_search(
         extra["tally"] = tally.to_json()
         state = state.replace(extra=extra)
         checkpointer.save(state)
-        progress.update(len(tally.used), reward=center.reward, best=tally.best_reward, depth=depth)
+        progress.update(
+            len(tally.trainings), reward=center.reward, best=tally.best_reward, depth=depth
+        )
     return tally
 
 
@@ -167,9 +169,12 @@ def random_search(
     tally = Tally.from_json(saved["tally"])
     step = saved["step"]
     progress = ProgressLine(
-        budget.child_trainings, "random search", every_s=progress_every_s, start=len(tally.used)
+        budget.child_trainings,
+        "random search",
+        every_s=progress_every_s,
+        start=len(tally.trainings),
     )
-    while len(tally.used) < budget.child_trainings and step < budget.max_iterations:
+    while len(tally.trainings) < budget.child_trainings and step < budget.max_iterations:
         depth = int(rng.integers(1, max_depth + 1))
         spec = grammar.decode(space, depth, grammar.uniform_chooser(rng))
         evaluation = evaluator(spec)
@@ -179,7 +184,7 @@ def random_search(
                 "search/reward": evaluation.reward,
                 "search/depth": len(spec.conv) + len(spec.fc),
                 "search/best_reward": tally.best_reward,
-                "search/child_trainings": len(tally.used),
+                "search/child_trainings": len(tally.trainings),
                 "search/cache_hits": tally.cache_hits,
             },
             step=step,
@@ -191,7 +196,7 @@ def random_search(
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(saved))
         os.replace(tmp, path)
-        progress.update(len(tally.used), best=tally.best_reward)
+        progress.update(len(tally.trainings), best=tally.best_reward)
     return tally
 
 

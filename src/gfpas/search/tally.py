@@ -16,11 +16,10 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class Tally:
-    used: list[str] = field(default_factory=list)
-    # One entry per child this run trained (or found cached) for the first time.
+    # One entry per child this run trained (or found cached) for the first time: what the
+    # budget of child trainings counts.
     trainings: list[dict[str, Any]] = field(default_factory=list)
     cache_hits: int = 0
-    evaluations: int = 0
     best: dict[str, Any] | None = None
     decisions: list[str] = field(default_factory=list)
     # Per iteration (es) or draw (random): the child it scored, as an ArchSpec string.
@@ -40,12 +39,10 @@ class Tally:
     def record(self, spec: ArchSpec, evaluation: Evaluation, step: int) -> None:
         """Count an evaluation; a child new to this run uses one of its budget of trainings
         (whether it was trained now or found in the shared cache)."""
-        self.evaluations += 1
         self.cache_hits += int(evaluation.cache_hit)
         if evaluation.status == "trained" and evaluation.reward > self.best_reward:
             self.best = {**evaluation.to_json(), "spec": spec.to_dict(), "step": step}
-        if evaluation.key is not None and evaluation.key not in self.used:
-            self.used.append(evaluation.key)
+        if evaluation.key is not None and all(t["key"] != evaluation.key for t in self.trainings):
             self.trainings.append(evaluation.to_json())
             log_metrics(
                 {

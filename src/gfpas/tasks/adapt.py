@@ -170,7 +170,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         finally:
             close()
         after = policy_report(family, state.theta, test_loader, scene)
-        metrics = _final_metrics(lifetime, plan, before, after, theta0.size)
+        metrics = _final_metrics(lifetime, state.wall_time_s, plan, before, after, theta0.size)
         log_metrics(metrics)
     log.info(
         "adapt %s (%s, %s): converged=%s, %d crashes and %d lane violations in %d episodes; "
@@ -202,7 +202,12 @@ def _rollouts(cfg: DictConfig, family: PolicyFamily, domains: dict):
 
 
 def _final_metrics(
-    lifetime: Lifetime, plan: AdaptPlan, before: dict, after: dict, params: int
+    lifetime: Lifetime,
+    wall_time_s: float,
+    plan: AdaptPlan,
+    before: dict,
+    after: dict,
+    params: int,
 ) -> dict[str, float]:
     counters = lifetime.counters
     at = lifetime.at_convergence
@@ -217,7 +222,7 @@ def _final_metrics(
         "adapt/total_episodes": counters.episodes,
         "adapt/total_env_steps": counters.steps,
         "adapt/total_driving_time_s": counters.driving_time_s,
-        "adapt/total_wall_time_s": lifetime.wall_time_s,
+        "adapt/total_wall_time_s": wall_time_s,
     }
     if at is not None:
         metrics.update({f"adapt/until_convergence_{k}": v for k, v in at.items()})
