@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 import lightning as L
 import torch
+from lightning.pytorch.callbacks import Callback
 from torch import nn
 
 from gfpas.driving.dataset import LABELS
@@ -22,6 +23,28 @@ def r1(validation_losses: Sequence[float], window: int = 5) -> float:
     if not validation_losses:
         raise ValueError("R1 needs at least one epoch of validation losses")
     return -float(min(validation_losses[-window:]))
+
+
+class LossHistory(Callback):
+    """The total training and validation loss of each epoch, in order."""
+
+    def __init__(self) -> None:
+        self.val_total: list[float] = []
+        self.train_total: list[float] = []
+
+    def on_validation_epoch_end(self, trainer, pl_module) -> None:
+        if not trainer.sanity_checking:
+            self.val_total.append(float(trainer.callback_metrics["val_total_mse"]))
+
+    def on_train_epoch_end(self, trainer, pl_module) -> None:
+        self.train_total.append(float(trainer.callback_metrics["train_total_mse"]))
+
+    def state_dict(self) -> dict:
+        return {"val_total": self.val_total, "train_total": self.train_total}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.val_total = list(state["val_total"])
+        self.train_total = list(state.get("train_total", []))
 
 
 class BehaviouralCloning(L.LightningModule):

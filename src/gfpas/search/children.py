@@ -16,11 +16,10 @@ from pathlib import Path
 from typing import Any
 
 import lightning as L
-from lightning.pytorch.callbacks import Callback
 
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import parameter_count
-from gfpas.models.cloning import BehaviouralCloning, r1
+from gfpas.models.cloning import BehaviouralCloning, LossHistory, r1
 from gfpas.models.data import DemoDataModule
 from gfpas.tracking.params import digest
 
@@ -57,19 +56,6 @@ class ChildRecord:
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
-
-
-class LossHistory(Callback):
-    def __init__(self) -> None:
-        self.val_total: list[float] = []
-        self.train_total: list[float] = []
-
-    def on_validation_epoch_end(self, trainer, pl_module) -> None:
-        if not trainer.sanity_checking:
-            self.val_total.append(float(trainer.callback_metrics["val_total_mse"]))
-
-    def on_train_epoch_end(self, trainer, pl_module) -> None:
-        self.train_total.append(float(trainer.callback_metrics["train_total_mse"]))
 
 
 class ChildTrainer:

@@ -16,7 +16,7 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
-from lightning.pytorch.callbacks import Callback, ModelCheckpoint
+from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from gfpas.driving.env import DriveEnv, as_domain
@@ -24,7 +24,7 @@ from gfpas.driving.rollout import run_episode
 from gfpas.driving.safety import SafetyCounters
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import parameter_count
-from gfpas.models.cloning import BehaviouralCloning, r1
+from gfpas.models.cloning import BehaviouralCloning, LossHistory, r1
 from gfpas.models.data import DemoDataModule, channel_statistics
 from gfpas.tasks.collect import CollectTaskConfig, ensure_dataset, episode_seed
 from gfpas.tracking.metrics import log_metrics
@@ -56,29 +56,16 @@ class BcTaskConfig:
                 raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 0")
 
 
-class EpochMetrics(Callback):
-    """Sends each epoch's losses to the active MLflow run and keeps the validation history
-    (in the checkpoint, so R1 survives a resume)."""
-
-    def __init__(self) -> None:
-        self.val_total: list[float] = []
-
-    def on_validation_epoch_end(self, trainer, pl_module) -> None:
-        if trainer.sanity_checking:
-            return
-        self.val_total.append(float(trainer.callback_metrics["val_total_mse"]))
+class EpochMetrics(LossHistory):
+    """The loss history (in the checkpoint, so R1 survives a resume), and each epoch's losses
+    sent to the active MLflow run."""
 
     def on_train_epoch_end(self, trainer, pl_module) -> None:
+        super().on_train_epoch_end(trainer, pl_module)
         metrics = {
             f"bc/{k}": float(v) for k, v in trainer.callback_metrics.items() if k.endswith("_mse")
         }
         log_metrics(metrics, step=trainer.current_epoch)
-
-    def state_dict(self) -> dict:
-        return {"val_total": self.val_total}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.val_total = list(state["val_total"])
 
 
 def network_policy(model: BehaviouralCloning):
