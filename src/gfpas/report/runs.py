@@ -34,3 +34,10 @@ def newest_by(runs: list[Run], key: Callable[[Run], Hashable]) -> dict[Hashable,
 
 def tag(run: Run, name: str, default: str = "") -> str:
     return run.data.tags.get(f"gfpas.{name}", default)
+
+
+def search_runs(client: MlflowClient, preset: str) -> list[Run]:
+    """The searches proper (and random baselines) at `preset`: not the noise ablation's."""
+    return [
+        r for r in finished_runs(client, "search", preset) if tag(r, "study") != "noise_ablation"
+    ]

@@ -8,7 +8,7 @@ from pathlib import Path
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
-from gfpas.report.runs import finished_runs, newest_by, tag
+from gfpas.report.runs import finished_runs, newest_by, search_runs, tag
 from gfpas.report.table import Table, fmt
 
 FOUR_CASES = (("bojarski", "random"), ("bojarski", "demo"), ("large", "random"), ("large", "demo"))
@@ -72,9 +72,7 @@ def best_architecture(client: MlflowClient, run: Run) -> str:
 
 
 def search_table(client: MlflowClient, preset: str) -> Table:
-    searches = [
-        r for r in finished_runs(client, "search", preset) if tag(r, "study") != ("noise_ablation")
-    ]
+    searches = search_runs(client, preset)
     runs = newest_by(
         searches,
         lambda r: (

@@ -17,7 +17,7 @@ from omegaconf import DictConfig
 
 from gfpas.report import figures, tables
 from gfpas.report.paper import paper_results
-from gfpas.report.runs import finished_runs
+from gfpas.report.runs import search_runs
 from gfpas.tracking.git import git_commit
 from gfpas.tracking.run import tracking_uri
 
@@ -56,12 +56,9 @@ def run(cfg: DictConfig) -> dict[str, str]:
             f"Noise ablation: Laplace vs Gaussian (preset {preset})",
         )
     )
-    searches = [
-        r
-        for r in finished_runs(client, "search", preset)
-        if r.data.tags.get("gfpas.study") != ("noise_ablation")
-    ]
-    plots.append(figures.search_figure(searches, out / "search_vs_random.png", client))
+    plots.append(
+        figures.search_figure(search_runs(client, preset), out / "search_vs_random.png", client)
+    )
     commit, dirty = git_commit()
     header = [
         f"# gfpas report — preset `{preset}`",
