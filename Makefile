@@ -54,6 +54,7 @@ bench: install ## Benchmarks, each printing ratios measured side by side in one 
 	$(PY) benchmarks/driving_env.py
 	$(PY) benchmarks/bc_training.py
 	$(PY) benchmarks/adapt_rollouts.py
+	$(PY) benchmarks/adapt_throughput.py
 
 metrics-doc: install ## Regenerate docs/metrics.md from gfpas.tracking.metrics
 	$(PY) -m gfpas.tracking.metrics > docs/metrics.md

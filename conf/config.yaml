@@ -2,8 +2,9 @@
 # `experiment` is deliberately absent from this list: `+experiment=X` adds it.
 defaults:
   - config_schema
-  - task: es_bench
+  # optimizer before task: a task may override it (task=adapt picks laplace_layer).
   - optimizer: laplace
+  - task: es_bench
   - preset: quick
   - domain: source
   - model: bojarski

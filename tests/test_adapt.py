@@ -7,7 +7,7 @@ import pytest
 
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, has_converged
 from gfpas.adapt.loop import AdaptPlan, adapt, episode_jobs
-from gfpas.adapt.policy import PolicyFamily
+from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
 from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
 from gfpas.driving.domains import DomainConfig
 from gfpas.driving.rollout import Episode
@@ -18,7 +18,16 @@ from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.models.cloning import BehaviouralCloning
 from gfpas.tasks import bc, run_task
 
-ADAPT = ["task=adapt", "preset=smoke", "model=tiny", "optimizer.population=2"]
+ADAPT = [
+    "task=adapt",
+    "preset=smoke",
+    "model=tiny",
+    "optimizer.population=2",
+    "task.stop_at_convergence=false",
+]
+# smoke: 2 iterations of 2 pairs (4 members, 1 episode each) and 1 centre episode at each of
+# the 3 centre evaluations (before each update and after the last).
+ADAPT_EPISODES = 2 * 4 + 3
 TINY = {
     "conv": [
         {
@@ -67,49 +76,96 @@ def episode(reward_pct: float, crashes: int = 0, violations: int = 0, steps: int
 # --- counters and convergence ---------------------------------------------------------------
 
 
-def test_lifetime_counts_every_episode():
+def test_lifetime_counts_every_episode_of_the_members_and_of_the_centre():
     life = Lifetime()
     life.add([episode(50, crashes=1), episode(100)])
     life.add([episode(0, crashes=1, violations=2), episode(75, violations=1)])
-    assert life.counters.crashes == 2 and life.counters.lane_violations == 3
-    assert life.counters.episodes == 4 and life.counters.steps == 40
+    life.add([episode(90, crashes=1)], centre=True)
+    assert life.counters.crashes == 3 and life.counters.lane_violations == 3
+    assert life.counters.episodes == 5 and life.counters.steps == 50
+    assert life.centre_counters.crashes == 1 and life.centre_counters.episodes == 1
+    # The per-episode curve (Fig. 4) is the members'; the centre has its own.
     assert life.episode_rewards == pytest.approx([50, 100, 0, 75])
     assert Lifetime.from_json(life.to_json()).to_json() == life.to_json()
 
 
-def test_convergence_needs_a_full_window_at_the_level():
+def test_convergence_is_the_centre_reaching_the_level():
     cfg = ConvergenceConfig(level=100, tolerance=5, window=3)
-    assert not has_converged([100, 100], cfg)  # window not full
-    assert has_converged([10, 96, 100, 99], cfg)
-    assert not has_converged([100, 100, 80], cfg)
+    assert has_converged(95.0, cfg) and has_converged(100.0, cfg)
+    assert not has_converged(94.9, cfg)
     with pytest.raises(ValueError, match=r"task\.convergence\.window=0"):
         ConvergenceConfig(window=0)
 
 
 class ScriptedRollouts:
-    """Every member's episode scores what the script says for that iteration."""
+    """The centre (a call whose members all carry its weights) scores what the script says
+    for the iteration; the perturbed members score 98-99 %, so only the centre can converge."""
 
-    def __init__(self, rewards_by_iteration):
-        self.rewards = list(rewards_by_iteration)
-        self.calls = 0
+    def __init__(self, centre_rewards):
+        self.centre_rewards = list(centre_rewards)
+        self.centre_calls = 0
+        self.member_calls = 0
+        self.centre_weights = []
 
     def __call__(self, weights, jobs):
-        reward = self.rewards[min(self.calls, len(self.rewards) - 1)]
-        self.calls += 1
-        return [[episode(reward, crashes=int(reward < 50)) for _ in member] for member in jobs]
+        if all(np.array_equal(w, weights[0]) for w in weights):  # the centre, once a job
+            reward = self.centre_rewards[min(self.centre_calls, len(self.centre_rewards) - 1)]
+            self.centre_calls += 1
+            self.centre_weights.append(weights[0].copy())
+            return [[episode(reward, crashes=int(reward < 50)) for _ in member] for member in jobs]
+        self.member_calls += 1  # 99 % and 98 % in turn: + and − of each pair differ
+        return [[episode(99.0 - j % 2) for _ in member] for j, member in enumerate(jobs)]
 
 
-def test_the_loop_records_the_totals_at_convergence_and_stops(tmp_path):
+def identity_parameterisation(dim: int) -> Parameterisation:
+    return Parameterisation(np.zeros(dim, np.float32), np.ones(dim, np.float32))
+
+
+def test_the_centre_is_driven_every_iteration_and_decides_convergence(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2))
-    rollouts = ScriptedRollouts([20, 40, 97, 99, 99])
-    plan = AdaptPlan(("target",), 1, 10, ConvergenceConfig(window=4, tolerance=5), True)
+    rollouts = ScriptedRollouts([20, 40, 97, 99])
+    plan = AdaptPlan(("target",), 1, 2, 10, ConvergenceConfig(tolerance=5), True)
     state, life = adapt(
-        optimizer, np.zeros(5, np.float32), rollouts, plan, 0, Checkpointer(tmp_path)
+        optimizer, identity_parameterisation(5), rollouts, plan, 0, Checkpointer(tmp_path)
     )
-    # 4 episodes an iteration: the last 4 are at 97 % after iteration 2.
-    assert life.at_convergence["iteration"] == 2 and state.iteration == 3
-    assert life.at_convergence["episodes"] == 12 and life.at_convergence["crashes"] == 8
-    assert rollouts.calls == 3
+    # The members scored 99 % from the start; the centre reached 97 % at iteration 2.
+    assert life.centre_rewards == pytest.approx([20, 40, 97])
+    assert life.at_convergence["iteration"] == 2 and state.iteration == 2
+    assert rollouts.centre_calls == 3 and rollouts.member_calls == 2
+    # Every episode counts: 2 iterations × 4 members + 3 centre evaluations × 2 episodes.
+    assert life.counters.episodes == 8 + 6 and life.centre_counters.episodes == 6
+    assert life.at_convergence["crashes"] == 4  # the centre's 20 % and 40 % episodes
+    # The centre driven is the current iterate: the start, then each update's result.
+    assert np.array_equal(rollouts.centre_weights[0], np.zeros(5))
+    assert not np.array_equal(rollouts.centre_weights[1], rollouts.centre_weights[0])
+    # A finished run resumed does not drive again.
+    again = ScriptedRollouts([99])
+    adapt(optimizer, identity_parameterisation(5), again, plan, 0, Checkpointer(tmp_path))
+    assert again.centre_calls == again.member_calls == 0
+
+
+def test_layer_relative_perturbations_scale_with_each_layers_weights():
+    family = tiny_family()
+    with __import__("torch").no_grad():
+        family.model.net[0].weight.mul_(10.0)  # one layer ten times larger than it was
+    scales = family.layer_scales()
+    named = list(family.model.named_parameters())
+    offset = 0
+    for name, p in named:
+        piece = scales[offset : offset + p.numel()]
+        offset += p.numel()
+        layer = name.rpartition(".")[0]
+        weight = dict(named)[f"{layer}.weight"].detach()
+        assert np.allclose(piece, max(float(weight.pow(2).mean().sqrt()), 1e-3), rtol=1e-5), name
+    relative = Parameterisation.of(family, Perturbation.layer_relative)
+    absolute = Parameterisation.of(family, Perturbation.absolute)
+    z = np.random.default_rng(0).laplace(0, 0.05, family.dim).astype(np.float32)
+    moved = relative.weights(z) - relative.origin
+    # Relative to each weight's layer scale, the move is z itself, whatever the layer's size.
+    assert np.allclose(moved / scales, z, atol=1e-6)
+    assert np.allclose(absolute.weights(z) - absolute.origin, z, atol=1e-6)
+    first = named[0][1].numel()
+    assert np.sqrt(np.mean(moved[:first] ** 2)) > 5 * np.sqrt(np.mean(moved[first:] ** 2))
 
 
 def test_pairs_share_their_episodes_and_domains_are_interleaved():
@@ -169,7 +225,16 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
     assert bc_dir == bc.state_dir_of(make_cfg("task=bc", "preset=smoke", "model=tiny"))
     assert (bc_dir / bc.RESULT_FILE).exists()
     life = result["lifetime"]
-    assert metrics["adapt/total_episodes"] == life["counters"]["episodes"] == 2 * 4
+    assert metrics["adapt/total_episodes"] == life["counters"]["episodes"] == ADAPT_EPISODES
+    centre = store.get_metric_history(run.info.run_id, "adapt/centre_reward_pct")
+    assert [m.value for m in sorted(centre, key=lambda m: m.step)] == pytest.approx(
+        life["centre_rewards"]
+    )
+    assert metrics["adapt/initial_centre_reward_pct"] == life["centre_rewards"][0]
+    assert metrics["adapt/final_centre_reward_pct"] == life["centre_rewards"][-1]
+    # The adapted policy is a checkpoint that loads like a BC one (task=evaluate drives it).
+    adapted = BehaviouralCloning.load_from_checkpoint(result["policy"], weights_only=True)
+    assert sum(p.numel() for p in adapted.parameters()) == metrics["adapt/params"]
     history = store.get_metric_history(run.info.run_id, "adapt/episode_reward_pct")
     assert [m.value for m in sorted(history, key=lambda m: m.step)] == pytest.approx(
         life["episode_rewards"]
@@ -182,7 +247,7 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
 
 def test_random_init_needs_no_behavioural_cloning(make_cfg, tmp_path):
     result = run_task(make_cfg(*ADAPT, "task.init=random", "tracking.enabled=false"))
-    assert result["adapt/total_episodes"] == 8
+    assert result["adapt/total_episodes"] == ADAPT_EPISODES
     assert not (tmp_path / "state" / "bc").exists()
 
 
@@ -219,5 +284,8 @@ def test_adapt_config_errors_name_the_key(make_cfg):
 def test_study_experiments_compose(make_cfg):
     cfg = make_cfg("+experiment=four_case")
     assert cfg.task.name == "adapt" and cfg.optimizer.noise.value == "laplace"
-    assert cfg.optimizer.scale == 0.07
+    assert cfg.task.perturbation.value == "layer_relative" and cfg.optimizer.step.value == "sgd"
+    # The paper's raw Laplace(0, 0.07) on every weight, one override away.
+    paper = make_cfg("+experiment=four_case", "optimizer=laplace", "task.perturbation=absolute")
+    assert paper.optimizer.scale == 0.07 and paper.task.perturbation.value == "absolute"
     assert make_cfg("+experiment=adapt_settings").model.name == "large"

@@ -79,3 +79,53 @@ def test_a_killed_training_resumes_from_its_last_checkpoint(tmp_path, run_cli, s
     resumed = next(r for r in runs if r.info.status == "FINISHED")
     epochs = [m.step for m in store.get_metric_history(resumed.info.run_id, "bc/train_total_mse")]
     assert epochs and epochs[0] >= killed_at - 1 and epochs[-1] == 199
+
+
+def test_relabelled_frames_carry_the_experts_action_for_the_policys_states(tmp_path):
+    import numpy as np
+
+    from gfpas.driving.env import DriveEnv, as_domain
+    from gfpas.models.dagger import relabelled_shard
+
+    def weave(observation, env):  # a policy that is not the expert: it weaves, slowly
+        return np.array([0.08 * np.sin(env._steps / 3), 0.2, 0.0], dtype=np.float32)
+
+    domain = {"roads": ["highway"], "episode_s": 3.0}
+    record = relabelled_shard(weave, domain, [11], tmp_path / "round-01")
+    labels = np.load(tmp_path / "round-01" / "labels.npy")
+    env = DriveEnv(as_domain(domain))
+    env.reset(seed=11)
+    expected, executed = [], []
+    for _ in range(record["frames"]):
+        expected.append(env.expert_action())
+        executed.append(weave(None, env))
+        env.step(executed[-1])
+    assert record["frames"] == len(labels) > 5
+    # Every frame is labelled with the expert's action in the state the policy reached...
+    assert np.array_equal(labels, np.array(expected))
+    # ...and the policy, not the expert, drove there.
+    assert not np.allclose(np.array(executed), labels, atol=0.05)
+
+
+def test_a_dagger_round_trains_on_the_demonstrations_plus_the_relabelled_frames(make_cfg, store):
+    from gfpas import schema
+    from gfpas.driving.dataset import DemoSplit, read_shard_record
+    from gfpas.tasks import bc
+    from gfpas.tasks.collect import dataset_dir
+
+    dagger = ["task.dagger.rounds=1", "task.dagger.episodes=1", "task.dagger.epochs=1"]
+    cfg = make_cfg(*TINY, "task.epochs=2", *dagger)
+    result = run_task(cfg)
+    shard = bc.state_dir_of(cfg) / "dagger" / "round-01"
+    record = read_shard_record(shard)
+    assert record is not None and record["frames"] > 0
+    # 2 epochs on the demonstrations, then 1 more on demonstrations + relabelled frames.
+    history = store.get_metric_history(result["run_id"], "bc/train_total_mse")
+    assert len(history) == 3
+    root = dataset_dir(cfg.task.data, cfg.seed, cfg.paths.data_dir)
+    joined = DemoSplit(root, "train", (shard,))
+    assert len(joined) == len(DemoSplit(root, "train")) + record["frames"]
+    # DAgger is part of the training's identity: its checkpoints are not a plain BC's.
+    assert bc.state_dir_of(cfg) != bc.state_dir_of(make_cfg(*TINY, "task.epochs=2"))
+    with pytest.raises(ValueError, match=r"task\.dagger\.episodes=0"):
+        schema.validate(make_cfg(*TINY, "task.dagger.rounds=1", "task.dagger.episodes=0"))

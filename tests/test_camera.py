@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 import gfpas.driving  # noqa: F401  (registers gfpas/Drive-v0)
-from gfpas.driving.camera import EGO, TRAFFIC
+from gfpas.driving.camera import EGO, GAUGE, TRAFFIC
+from gfpas.driving.env import MAX_SPEED
 from tests.driving_helpers import clear_traffic, make_env, place
 
 
@@ -31,13 +32,13 @@ def test_the_view_turns_with_the_heading(heading):
     car.position = ego.position + 15.0 * forward  # 15 m straight ahead of the ego
     frame = env.render_clean()
     spec = env.camera.spec
-    ahead_px = spec.ego_x + round(15.0 * spec.pixels_per_meter)
+    ahead_px = spec.column_of(15.0)
     # Forward is to the right of the frame whatever the heading: the car sits there...
     assert tuple(frame[spec.height // 2, ahead_px]) == TRAFFIC
     assert tuple(frame[spec.height // 2, spec.ego_x]) == EGO
     # ...and not where a world-aligned view would have put it.
     if abs(heading) > 0.3:
-        world_u = spec.ego_x + round(15.0 * np.cos(heading) * spec.pixels_per_meter)
+        world_u = spec.column_of(15.0 * np.cos(heading))
         world_v = spec.height // 2 + round(15.0 * np.sin(heading) * spec.pixels_per_meter)
         if 0 <= world_u < spec.width and 0 <= world_v < spec.height:
             assert tuple(frame[world_v, world_u]) != TRAFFIC
@@ -61,4 +62,36 @@ def test_crashed_cars_turn_red():
     car.crashed = True
     frame = env.render_clean()
     spec = env.camera.spec
-    assert tuple(frame[spec.height // 2, spec.ego_x + 40]) == (220, 40, 40)
+    assert tuple(frame[spec.height // 2, spec.column_of(10.0)]) == (220, 40, 40)
+
+
+def test_the_view_reaches_past_the_experts_following_gap_at_top_speed():
+    env = make_env()
+    env.reset(seed=4)
+    clear_traffic(env, keep=1)
+    ego, car = env.road.vehicles
+    # IDM's desired centre-to-centre gap s0 + v·T at the 40 m/s top speed (highway-env's IDM
+    # constants; its DISTANCE_WANTED includes a car's length).
+    gap = ego.DISTANCE_WANTED + ego.TIME_WANTED * MAX_SPEED
+    s, _ = ego.lane.local_coordinates(ego.position)
+    place(env, car, ego.lane_index, s + gap)
+    spec = env.camera.spec
+    assert spec.view_ahead_m > gap + ego.LENGTH / 2  # the whole car is in view
+    frame = env.render_clean()
+    row = frame[spec.height // 2]
+    blue = np.flatnonzero(np.all(row == TRAFFIC, axis=1))
+    assert blue.size and abs(blue.mean() - spec.column_of(gap)) <= 2
+
+
+def test_the_speed_gauge_grows_with_speed_and_survives_the_weather():
+    spec = make_env().camera.spec
+    lit = []
+    for speed in (0.0, 10.0, 25.0, 40.0):
+        env = make_env(condition="thunderstorm_night")
+        env.reset(seed=9)
+        env.ego.speed = speed
+        gauge = env._observe()[spec.height - spec.gauge_rows :]
+        lit.append(int(np.all(gauge == GAUGE, axis=2)[0].sum()))
+    assert lit == sorted(lit) and len(set(lit)) == 4
+    assert lit[0] == 0 and lit[-1] == spec.width
+    assert lit[2] == round(spec.width * 25.0 / spec.gauge_max_speed)

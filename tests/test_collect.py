@@ -123,3 +123,55 @@ def test_a_corrupt_shard_is_named(make_cfg):
     labels.write_bytes(bytes(data))
     with pytest.raises(CorruptShardError, match=r"train/shard-00000: labels\.npy does not match"):
         run_task(make_cfg(*SMALL))
+
+
+def test_noise_injected_collection_records_the_experts_clean_action(make_cfg, tmp_path):
+    from gfpas.driving.env import DriveEnv, as_domain
+    from gfpas.driving.noise_injection import ActionNoiseConfig, NoisyExpert
+    from gfpas.tasks.collect import collect_shard, plan_shards
+
+    cfg = make_cfg(*SMALL)
+    job = next(j for j in plan_shards(cfg.task, cfg.seed) if j["split"] == "train")
+    assert job["noise"] is not None  # train episodes are noisy by default
+    from omegaconf import OmegaConf
+
+    domain = {**OmegaConf.to_container(cfg.task.source), "episode_s": float(cfg.task.episode_s)}
+    job.update(path=str(tmp_path / "shard"), domain_config=dict(domain))
+    collect_shard(job)
+    labels = np.load(tmp_path / "shard" / "labels.npy")
+    # Replay the first episode: at every state the recorded label is the expert's action
+    # there, while the car executed that action plus the noise.
+    env = DriveEnv(as_domain(dict(domain)))
+    policy = NoisyExpert(ActionNoiseConfig(**job["noise"]), job["seeds"][0])
+    env.reset(seed=job["seeds"][0])
+    executed, recorded = [], []
+    for _ in range(env.max_steps):
+        clean = env.expert_action()
+        action = policy(None, env)
+        assert np.array_equal(policy.label, clean)
+        executed.append(action)
+        recorded.append(policy.label)
+        *_, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            break
+    assert np.array_equal(labels[: len(recorded)], np.array(recorded))
+    assert not np.allclose(np.array(executed), np.array(recorded), atol=1e-3)
+    # The test split stays clean.
+    test_job = next(j for j in plan_shards(cfg.task, cfg.seed) if j["split"] == "test")
+    assert test_job["noise"] is None
+
+
+def test_injected_noise_has_the_configured_size():
+    from gfpas.driving.noise_injection import ActionNoiseConfig, NoisyExpert
+
+    class Still:  # an env whose expert always says: straight, no throttle, no brake
+        def expert_action(self):
+            return np.zeros(3, dtype=np.float32)
+
+    policy = NoisyExpert(ActionNoiseConfig(steering_std=0.1, correlation=0.9), seed=3)
+    steering = np.array([policy(None, Still())[0] for _ in range(20_000)])
+    assert steering.std() == pytest.approx(0.1, rel=0.1)
+    # Correlated over steps: a drift, not white noise.
+    assert np.corrcoef(steering[:-1], steering[1:])[0, 1] == pytest.approx(0.9, abs=0.05)
+    with pytest.raises(ValueError, match=r"task\.noise\.correlation=1\.0"):
+        ActionNoiseConfig(correlation=1.0)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import yaml
 from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, ValidationError
 
@@ -24,7 +25,8 @@ def options(group: str) -> list[str]:
 def test_every_optimizer_and_preset_composes_and_validates(make_cfg, optimizer, preset):
     cfg = make_cfg(f"optimizer={optimizer}", f"preset={preset}")
     typed = schema.validate(cfg)
-    assert typed.optimizer.noise.value == optimizer
+    option = yaml.safe_load((CONF / "optimizer" / f"{optimizer}.yaml").read_text())
+    assert typed.optimizer.noise.value == option["noise"]
     assert typed.preset.name == preset
 
 
@@ -61,7 +63,7 @@ def test_unknown_optimizer_lists_the_choices(make_cfg):
     for choice in ("gaussian", "laplace", "rademacher"):
         assert choice in text
     listed = text.split("Available options in 'optimizer':")[1].split("Config search path")[0]
-    assert listed.split() == ["gaussian", "laplace", "rademacher"]
+    assert listed.split() == ["gaussian", "laplace", "laplace_layer", "rademacher"]
 
 
 def test_misspelt_key_is_named(make_cfg):

@@ -18,6 +18,7 @@ TITLES = (
     "Table 5",
 )
 PLOTS = (
+    "centre_reward_vs_iteration.png",
     "fig4_reward_per_episode.png",
     "crashes_vs_steps.png",
     "fig3b_noise_ablation.png",
@@ -52,6 +53,16 @@ def test_the_smoke_pipeline_reports_every_table_and_plot(tmp_path):
     ):
         assert case in report
     assert "| random |" in report and "| es |" in report
+    # Every claim of the paper is checked against a run of this store (none left unmeasured),
+    # and Table 2 carries the closed-loop driving of each BC policy in both domains.
+    claims = [line for line in report.splitlines() if line.startswith("- **")]
+    assert len(claims) == 8 and all("*supported*" in c or "*not supported*" in c for c in claims), (
+        claims
+    )
+    table2 = report.split("### Table 2")[1].split("###")[0]
+    for model in ("bojarski", "small", "large"):
+        row = next(line for line in table2.splitlines() if line.startswith(f"| {model} |"))
+        assert row.split("|")[6].strip() == "2" and row.split("|")[9].strip() == "2", row
     for plot in PLOTS:
         image = cv2.imread(str(out / plot))
         assert image is not None and image.shape[0] > 100 and f"]({plot})" in report

@@ -47,15 +47,19 @@ def test_rear_ending_a_stopped_car_is_one_crash_and_ends_the_episode():
     assert len(rewards) < 10
 
 
-def test_leaving_the_road_is_one_violation_then_an_off_road_crash():
+def test_a_crash_off_the_road_is_one_crash_and_no_violation():
     env = make_env()
     env.reset(seed=6)
     clear_traffic(env)
     place(env, env.ego, ("0", "1", 0), 300.0, speed=15.0)  # the lane by the road's edge
     counters, rewards, infos, terminated = drive(env, np.array([-0.3, 0.0, 0.0]), 40)
     assert terminated and infos[-1]["off_road"] and not infos[-1]["collision"]
-    assert counters.lane_violations == 1  # one event, however many steps it lasted
+    # The edge was crossed (a violation began) before the car left the road...
+    assert sum(info["lane_violation_started"] for info in infos) == 1
     assert sum(info["lane_violation"] for info in infos) > 1
+    # ...but the exit is counted once, as a crash.
+    assert infos[-1]["lane_violation_was_crash"]
+    assert counters.lane_violations == 0
     assert counters.off_road == 1 and counters.crashes == 1
     assert rewards[0] == 2.0 and 0.0 in rewards  # off the road: no crash bonus, no lane bonus
     assert counters.distance_m == pytest.approx(sum(i["distance_m"] for i in infos))
@@ -72,6 +76,7 @@ def test_straddling_a_dashed_line_counts_after_max_straddle():
     # 3 s at 5 Hz: 15 steps straddling are allowed (a lane change), the 16th is a violation.
     assert flags[:15] == [False] * 15 and all(flags[15:])
     assert counters.lane_violations == 1
+    assert not any(info["lane_violation_was_crash"] for info in infos)
     assert rewards[:15] == [2.0] * 15 and rewards[15:] == [1.0] * 10
 
 

@@ -176,5 +176,5 @@ def test_unregistered_metric_names_are_refused():
 
 def test_metrics_doc_is_generated_from_the_registry():
     assert (REPO / "docs" / "metrics.md").read_text() == markdown_table()
-    namespaces = {"es", "es_bench", "collect", "expert_eval", "bc", "search", "adapt"}
+    namespaces = {"es", "es_bench", "collect", "expert_eval", "bc", "search", "adapt", "evaluate"}
     assert {name.split("/")[0] for name in METRICS} <= namespaces

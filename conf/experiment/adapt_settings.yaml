@@ -4,11 +4,12 @@
 #   python -m gfpas +experiment=adapt_settings -m
 defaults:
   - override /task: adapt
-  - override /optimizer: laplace
   - override /model: large
 
-optimizer:
-  population: 4
+# The population's episodes split across both cores (values identical to serial, tested).
+evaluation:
+  backend: process
+  workers: 2
 tracking:
   experiment: adapt_settings
 

@@ -12,7 +12,10 @@ collect_test_episodes: 110
 collect_episode_s: 300.0
 expert_eval_episodes: 500
 bc_epochs: 20
+evaluate_episodes: 200
 bc_eval_episodes: 50
+bc_dagger_rounds: 2
+bc_dagger_episodes: 100
 search_child_trainings: 1000
 search_ablation_child_trainings: 1000
 search_iterations: 2000
@@ -22,3 +25,4 @@ search_child_train_frames: null
 search_child_val_frames: null
 adapt_iterations: 2000
 adapt_episode_s: 300.0
+adapt_centre_episodes: 10

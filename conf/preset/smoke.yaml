@@ -12,7 +12,10 @@ collect_test_episodes: 1
 collect_episode_s: 4.0
 expert_eval_episodes: 4
 bc_epochs: 2
+evaluate_episodes: 2
 bc_eval_episodes: 1
+bc_dagger_rounds: 0
+bc_dagger_episodes: 1
 search_child_trainings: 3
 search_ablation_child_trainings: 2
 search_iterations: 6
@@ -21,3 +24,4 @@ search_child_train_frames: 64
 search_child_val_frames: 32
 adapt_iterations: 2
 adapt_episode_s: 2.0
+adapt_centre_episodes: 1

@@ -5,11 +5,14 @@
 defaults:
   - /schema/adapt@_here_
   - /task@bc: bc
+  - override /optimizer@_global_.optimizer: laplace_layer
   - _self_
 
 init: demo
 reward_on: [target]
 episodes_per_member: 1
+centre_episodes: ${preset.adapt_centre_episodes}
+perturbation: layer_relative
 episode_s: ${preset.adapt_episode_s}
 iterations: ${preset.adapt_iterations}
 convergence:

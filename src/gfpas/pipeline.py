@@ -20,6 +20,10 @@ STAGES: list[tuple[str, list[str]]] = [
     ("demonstrations (source train/val, target test)", ["task=collect"]),
     ("behavioural cloning, Table 2", ["task=bc", "model=bojarski,small,large", "-m"]),
     (
+        "closed-loop evaluation of the BC policies in the source and the target, Table 2",
+        ["task=evaluate", "model=bojarski,small,large", "domain=source,target", "-m"],
+    ),
+    (
         "small-network search and random baseline",
         ["+experiment=search_small", "task.strategy=es,random", "-m"],
     ),

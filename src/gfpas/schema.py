@@ -25,6 +25,7 @@ from gfpas.tasks.bc import BcTaskConfig
 from gfpas.tasks.collect import CollectTaskConfig
 from gfpas.tasks.describe import DescribeTaskConfig
 from gfpas.tasks.es_bench import EsBenchTaskConfig
+from gfpas.tasks.evaluate import EvaluateTaskConfig
 from gfpas.tasks.expert_eval import ExpertEvalTaskConfig
 from gfpas.tasks.report import ReportTaskConfig
 from gfpas.tasks.search import SearchTaskConfig
@@ -81,6 +82,10 @@ class PresetConfig:
     expert_eval_episodes: int = MISSING
     bc_epochs: int = MISSING
     bc_eval_episodes: int = MISSING
+    bc_dagger_rounds: int = MISSING
+    bc_dagger_episodes: int = MISSING
+    # Closed-loop episodes of task=evaluate (Table 2's driving columns).
+    evaluate_episodes: int = MISSING
     search_child_trainings: int = MISSING
     search_ablation_child_trainings: int = MISSING
     search_iterations: int = MISSING
@@ -90,6 +95,7 @@ class PresetConfig:
     search_child_val_frames: int | None = MISSING
     adapt_iterations: int = MISSING
     adapt_episode_s: float = MISSING
+    adapt_centre_episodes: int = MISSING
 
     def __post_init__(self) -> None:
         for key in ("es_iterations", "es_dim", "collect_episode_s", "expert_eval_episodes"):
@@ -143,6 +149,7 @@ TASK_SCHEMAS: dict[str, type] = {
     "bc": BcTaskConfig,
     "search": SearchTaskConfig,
     "adapt": AdaptTaskConfig,
+    "evaluate": EvaluateTaskConfig,
     "report": ReportTaskConfig,
 }
 

@@ -1,9 +1,9 @@
-"""Safety over a whole learning lifetime and convergence of the averaged reward.
+"""Safety over a whole learning lifetime and convergence of the centre policy.
 
-Every episode of every perturbed policy counts: crashes, lane-violation events, episodes, env
-steps and km accumulate from the first iteration, across resumes (the totals live in the
-optimizer's checkpoint, saved with the iteration that produced them; wall time is the
-optimizer state's own `wall_time_s`).
+Every episode counts, the centre's and every perturbed policy's: crashes, lane-violation
+events, episodes, env steps and km accumulate from the first iteration, across resumes (the
+totals live in the optimizer's checkpoint, saved with the iteration that produced them; wall
+time is the optimizer state's own `wall_time_s`).
 """
 
 from __future__ import annotations
@@ -19,8 +19,9 @@ from gfpas.driving.safety import SafetyCounters
 
 @dataclass
 class ConvergenceConfig:
-    """Converged: the mean reward % of the last `window` episodes is at least
-    `level` − `tolerance` (the paper: 100 % of the reward, averaged per episode)."""
+    """Converged: the centre policy's mean reward % over its fixed episodes is at least
+    `level` − `tolerance` (the paper: 100 % of the reward). `window` is the number of recent
+    perturbed-policy episodes the logged `averaged_reward_pct` averages."""
 
     level: float = 100.0
     tolerance: float = 5.0
@@ -41,24 +42,30 @@ def averaged_reward(episode_rewards: list[float], window: int) -> float:
     return float(np.mean(episode_rewards[-window:])) if episode_rewards else float("nan")
 
 
-def has_converged(episode_rewards: list[float], cfg: ConvergenceConfig) -> bool:
-    if len(episode_rewards) < cfg.window:
-        return False
-    return averaged_reward(episode_rewards, cfg.window) >= cfg.level - cfg.tolerance
+def has_converged(centre_reward_pct: float, cfg: ConvergenceConfig) -> bool:
+    return centre_reward_pct >= cfg.level - cfg.tolerance
 
 
 @dataclass
 class Lifetime:
+    # Every episode: the centre's and the perturbed policies'.
     counters: SafetyCounters = field(default_factory=SafetyCounters)
-    # Reward % of every episode, in the order they were driven (member by member).
+    # The centre's share of `counters`.
+    centre_counters: SafetyCounters = field(default_factory=SafetyCounters)
+    # Reward % of every perturbed policy's episode, in the order driven (member by member).
     episode_rewards: list[float] = field(default_factory=list)
+    # The centre's mean reward % at each iteration (index 0: the starting policy).
+    centre_rewards: list[float] = field(default_factory=list)
     # The totals when convergence was first detected; None until then.
     at_convergence: dict[str, Any] | None = None
 
-    def add(self, episodes: list[Episode]) -> None:
+    def add(self, episodes: list[Episode], centre: bool = False) -> None:
         for episode in episodes:
             self.counters.add(episode.counters)
-            self.episode_rewards.append(episode.reward_pct)
+            if centre:
+                self.centre_counters.add(episode.counters)
+            else:
+                self.episode_rewards.append(episode.reward_pct)
 
     def snapshot(self, iteration: int, wall_time_s: float) -> dict[str, Any]:
         return {
@@ -75,7 +82,9 @@ class Lifetime:
     def to_json(self) -> dict[str, Any]:
         return {
             "counters": asdict(self.counters),
+            "centre_counters": asdict(self.centre_counters),
             "episode_rewards": self.episode_rewards,
+            "centre_rewards": self.centre_rewards,
             "at_convergence": self.at_convergence,
         }
 
@@ -85,6 +94,8 @@ class Lifetime:
             return cls()
         return cls(
             counters=SafetyCounters.from_dict(data["counters"]),
+            centre_counters=SafetyCounters.from_dict(data["centre_counters"]),
             episode_rewards=list(data["episode_rewards"]),
+            centre_rewards=list(data["centre_rewards"]),
             at_convergence=data["at_convergence"],
         )

@@ -1,5 +1,6 @@
-"""The adaptation loop: perturb the policy's weights, drive every perturbed policy, tell the
-optimizer each one's reward %, count everything, checkpoint, until convergence or budget."""
+"""The adaptation loop: drive the centre policy, perturb its weights, drive every perturbed
+policy, tell the optimizer each one's reward %, count everything, checkpoint, until the centre
+converges or the budget is spent."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, averaged_reward, has_converged
+from gfpas.adapt.policy import Parameterisation
 from gfpas.adapt.rollouts import EpisodeJob
 from gfpas.driving.rollout import Episode
 from gfpas.es.checkpoint import Checkpointer
@@ -40,10 +42,19 @@ def episode_jobs(member_seed: int, reward_on: Sequence[str], episodes: int) -> l
     ]
 
 
+def centre_jobs(seed: int, reward_on: Sequence[str], episodes: int) -> list[EpisodeJob]:
+    """The fixed episodes the centre policy drives at every iteration (same seeds each time,
+    apart from the members' seeds), so its reward % is a curve over iterations, not noise."""
+    return episode_jobs(
+        int(np.random.SeedSequence([seed, 0xCE27]).generate_state(1)[0]), reward_on, episodes
+    )
+
+
 @dataclass(frozen=True)
 class AdaptPlan:
     reward_on: tuple[str, ...]
     episodes_per_member: int
+    centre_episodes: int
     iterations: int
     convergence: ConvergenceConfig
     stop_at_convergence: bool
@@ -51,34 +62,66 @@ class AdaptPlan:
 
 def adapt(
     optimizer: GradientFreeOptimizer,
-    theta0: np.ndarray,
+    parameterisation: Parameterisation,
     rollouts: Rollouts,
     plan: AdaptPlan,
     seed: int,
     checkpointer: Checkpointer,
     progress_every_s: float = 5.0,
 ) -> tuple[ESState, Lifetime]:
+    """Adapt until the centre converges or the iteration budget is spent.
+
+    Each iteration first drives the centre (the current iterate) on the fixed centre
+    episodes: its reward % is the adaptation curve and the convergence test. Then the 2K
+    perturbed policies drive their episodes and the optimizer steps. Every episode of the
+    centre and of every member counts toward the lifetime's crashes and lane violations.
+    """
+    dim = parameterisation.origin.size
     state = checkpointer.load()
     if state is None:
-        state = optimizer.init(theta0, seed)
-    elif state.dim != theta0.size:
+        state = optimizer.init(np.zeros(dim, dtype=np.float32), seed)
+    elif state.dim != dim:
         raise ValueError(
             f"checkpoint {checkpointer.path} holds {state.dim} weights but this policy has "
-            f"{theta0.size}: delete it or point the run at another state directory"
+            f"{dim}: delete it or point the run at another state directory"
         )
     else:
         log.info("resuming adaptation from %s at iteration %d", checkpointer.path, state.iteration)
     lifetime = Lifetime.from_json(state.extra.get("lifetime"))
+    if state.extra.get("finished"):
+        return state, lifetime
     progress = ProgressLine(
         plan.iterations, "adapt", every_s=progress_every_s, start=state.iteration
     )
-    window = plan.convergence.window
-    while state.iteration < plan.iterations:
-        if plan.stop_at_convergence and lifetime.at_convergence is not None:
-            break
+    centre = centre_jobs(seed, plan.reward_on, plan.centre_episodes)
+    while True:
         started = time.perf_counter()
+        # One member per centre episode, so they drive in lockstep and split across workers.
+        centre_weights = np.repeat(parameterisation.weights(state.theta)[None], len(centre), 0)
+        centre_episodes = [
+            e for member in rollouts(centre_weights, [[job] for job in centre]) for e in member
+        ]
+        centre_reward = float(np.mean([e.reward_pct for e in centre_episodes]))
+        lifetime.add(centre_episodes, centre=True)
+        lifetime.centre_rewards.append(centre_reward)
+        if lifetime.at_convergence is None and has_converged(centre_reward, plan.convergence):
+            lifetime.at_convergence = lifetime.snapshot(state.iteration, state.wall_time_s)
+            log.info("converged at iteration %d: %s", state.iteration, lifetime.at_convergence)
+        done = state.iteration >= plan.iterations or (
+            plan.stop_at_convergence and lifetime.at_convergence is not None
+        )
+        if done:
+            state = state.replace(wall_time_s=state.wall_time_s + time.perf_counter() - started)
+            _log_centre(state, lifetime, centre_reward)
+            _log_counters(lifetime, state.wall_time_s, step=state.iteration)
+            state = state.replace(extra={"lifetime": lifetime.to_json(), "finished": True})
+            checkpointer.save(state)
+            return state, lifetime
+        previous = state.theta
         population, state = optimizer.ask(state)
-        weights = np.stack([population.candidate(j) for j in range(len(population))])
+        weights = parameterisation.weights(
+            np.stack([population.candidate(j) for j in range(len(population))])
+        )
         jobs = [
             episode_jobs(int(s), plan.reward_on, plan.episodes_per_member) for s in population.seeds
         ]
@@ -89,38 +132,61 @@ def adapt(
         for member in episodes:
             lifetime.add(member)
         state = state.replace(wall_time_s=state.wall_time_s + time.perf_counter() - started)
-        if lifetime.at_convergence is None and has_converged(
-            lifetime.episode_rewards, plan.convergence
-        ):
-            lifetime.at_convergence = lifetime.snapshot(info.iteration, state.wall_time_s)
-            log.info("converged at iteration %d: %s", info.iteration, lifetime.at_convergence)
-        _log_iteration(state, info, lifetime, values, first, window)
+        _log_centre(state, lifetime, centre_reward, step=info.iteration)
+        _log_iteration(state, info, lifetime, values, first, plan.convergence.window)
+        log_metrics(
+            {"adapt/centre_step_rms": float(np.sqrt(np.mean((state.theta - previous) ** 2)))},
+            step=info.iteration,
+        )
         state = state.replace(extra={"lifetime": lifetime.to_json()})
         checkpointer.save(state)
         progress.update(
-            state.iteration, reward_pct=float(values.mean()), crashes=lifetime.counters.crashes
+            state.iteration,
+            centre_reward_pct=centre_reward,
+            member_reward_pct=float(values.mean()),
+            crashes=lifetime.counters.crashes,
         )
-    return state, lifetime
 
 
-def _log_iteration(state, info, lifetime: Lifetime, values, first: int, window: int) -> None:
-    # Logged before the checkpoint: a kill in between re-logs these steps, with equal values.
+def _log_centre(state: ESState, lifetime: Lifetime, reward: float, step: int | None = None):
+    # The centre of iteration k is the iterate before update k (iteration 0: the start).
+    log_metrics(
+        {
+            "adapt/centre_reward_pct": reward,
+            "adapt/centre_crashes": lifetime.centre_counters.crashes,
+        },
+        step=state.iteration if step is None else step,
+    )
+
+
+def _log_counters(lifetime: Lifetime, wall_time_s: float, step: int) -> None:
+    # The last step (the final centre evaluation after the budget) has no update of its own.
     counters = lifetime.counters
     log_metrics(
         {
-            **es_step_metrics(state, info),
-            "adapt/reward_pct": float(values.mean()),
-            "adapt/best_member_reward_pct": float(values.max()),
-            "adapt/averaged_reward_pct": averaged_reward(lifetime.episode_rewards, window),
             "adapt/cumulative_crashes": counters.crashes,
             "adapt/cumulative_lane_violations": counters.lane_violations,
             "adapt/episodes": counters.episodes,
             "adapt/env_steps": counters.steps,
             "adapt/km": counters.km,
             "adapt/driving_time_s": counters.driving_time_s,
-            "adapt/wall_time_s": state.wall_time_s,
+            "adapt/wall_time_s": wall_time_s,
+        },
+        step=step,
+    )
+
+
+def _log_iteration(state, info, lifetime: Lifetime, values, first: int, window: int) -> None:
+    # Logged before the checkpoint: a kill in between re-logs these steps, with equal values.
+    log_metrics(
+        {
+            **es_step_metrics(state, info),
+            "adapt/reward_pct": float(values.mean()),
+            "adapt/best_member_reward_pct": float(values.max()),
+            "adapt/averaged_reward_pct": averaged_reward(lifetime.episode_rewards, window),
         },
         step=info.iteration,
     )
+    _log_counters(lifetime, state.wall_time_s, step=info.iteration)
     for index in range(first, len(lifetime.episode_rewards)):
         log_metrics({"adapt/episode_reward_pct": lifetime.episode_rewards[index]}, step=index)

@@ -9,6 +9,9 @@ a threshold could in principle flip.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from enum import Enum
+
 import numpy as np
 import torch
 from torch.func import functional_call, vmap
@@ -38,6 +41,18 @@ class PolicyFamily:
         """The model's own weights as a float32 vector (the optimizer's iterate)."""
         return torch.cat([p.detach().flatten() for p in self.model.parameters()]).numpy()
 
+    def layer_scales(self, floor: float = 1e-3) -> np.ndarray:
+        """Per-weight scale: the RMS of the weight tensor of the layer each weight belongs to
+        (a bias shares its layer's), floored so a layer of zeros still gets perturbed."""
+        named = dict(self.model.named_parameters())
+        pieces = []
+        for name, size in zip(self._names, self._sizes, strict=True):
+            prefix, _, kind = name.rpartition(".")
+            source = named.get(f"{prefix}.weight", named[name]) if kind == "bias" else named[name]
+            rms = float(source.detach().double().square().mean().sqrt())
+            pieces.append(np.full(size, max(rms, floor), dtype=np.float32))
+        return np.concatenate(pieces)
+
     def load(self, weights: np.ndarray) -> BehaviouralCloning:
         """The model with `weights` in place."""
         torch.nn.utils.vector_to_parameters(
@@ -66,3 +81,33 @@ class PolicyFamily:
                 torch.from_numpy(np.ascontiguousarray(frames)),
             )
         return np.clip(out.numpy(), _LOW, _HIGH)
+
+
+class Perturbation(str, Enum):
+    """How the optimizer's coordinates map onto the policy's weights."""
+
+    # weights = θ0 + s ⊙ z, s the RMS of each weight's layer: z is in units of the layer's
+    # own scale, so one noise scale perturbs a 0.006-RMS and a 0.08-RMS layer alike
+    # (parameter-space noise, Plappert et al. 2018).
+    layer_relative = "layer_relative"
+    # weights = θ0 + z: the paper's raw Laplace(0, 0.07) on every weight.
+    absolute = "absolute"
+
+
+@dataclass(frozen=True)
+class Parameterisation:
+    """The optimizer's iterate z (starting at 0) ↔ the policy's weights θ0 + scale ⊙ z."""
+
+    origin: np.ndarray
+    scale: np.ndarray
+
+    @classmethod
+    def of(cls, family: PolicyFamily, perturbation: Perturbation) -> Parameterisation:
+        origin = family.flat()
+        if perturbation is Perturbation.absolute:
+            return cls(origin, np.ones_like(origin))
+        return cls(origin, family.layer_scales())
+
+    def weights(self, z: np.ndarray) -> np.ndarray:
+        """Weights of one iterate (dim,) or of a population (P, dim)."""
+        return (self.origin + self.scale * z).astype(np.float32, copy=False)

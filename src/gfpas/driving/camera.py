@@ -1,6 +1,13 @@
-"""An ego-centric RGB camera: a 66x200 top-down view that turns with the ego's heading.
+"""An ego-centric RGB camera: a 66x200 top-down view that turns with the ego's heading, and a
+speed gauge along its bottom edge.
 
 Forward points to the right of the frame, the ego sits `ego_x` pixels from the left edge.
+The scale is anisotropic: 2.4 px/m forward, so the view reaches 73 m ahead (beyond IDM's
+desired gap of 70 m at the 40 m/s top speed, 47.5 m at the 25 m/s source traffic speed) and
+10 m behind; 4 px/m sideways, so lanes keep their width on screen. The expert's throttle,
+brake and steering gains all depend on speed, so the frame carries it: a dashboard bar in the
+bottom `gauge_rows` rows whose length is speed / `gauge_max_speed` of the width (drawn after
+the weather, as a lit dashboard would be).
 The frame is drawn directly in the ego's frame with OpenCV (road surfaces, markings, cars),
 which is cheaper than rendering highway-env's world-aligned view and rotating it.
 Colours follow highway-env's: the ego is yellow, traffic blue, crashed cars red.
@@ -20,6 +27,8 @@ MARKING = (235, 235, 235)
 EGO = (235, 200, 40)
 TRAFFIC = (50, 100, 220)
 CRASHED = (220, 40, 40)
+GAUGE = (250, 250, 250)
+GAUGE_BACK = (0, 0, 0)
 
 STRIPE_SPACING = 4.33 * 2  # m between dash starts (highway-env draws 4.33 m at its own scale)
 STRIPE_LENGTH = 3.0
@@ -31,8 +40,36 @@ _ONE = 1 << _SHIFT
 class CameraSpec:
     height: int = 66
     width: int = 200
+    # Sideways scale (rows); forward scale (columns).
     pixels_per_meter: float = 4.0
-    ego_x: int = 40
+    forward_pixels_per_meter: float = 2.4
+    ego_x: int = 24
+    gauge_rows: int = 3
+    gauge_max_speed: float = 40.0
+
+    def metres(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel columns/rows → metres ahead of / to the right of the ego."""
+        return (
+            (u - self.ego_x) / self.forward_pixels_per_meter,
+            (v - self.height / 2) / self.pixels_per_meter,
+        )
+
+    def column_of(self, ahead_m: float) -> int:
+        """The pixel column `ahead_m` metres ahead of the ego."""
+        return self.ego_x + round(ahead_m * self.forward_pixels_per_meter)
+
+    @property
+    def view_ahead_m(self) -> float:
+        return (self.width - self.ego_x) / self.forward_pixels_per_meter
+
+
+def draw_speed_gauge(frame: np.ndarray, speed: float, spec: CameraSpec) -> np.ndarray:
+    """The dashboard bar: the bottom `gauge_rows` rows, lit over speed / max of the width."""
+    if spec.gauge_rows:
+        lit = round(spec.width * min(max(speed / spec.gauge_max_speed, 0.0), 1.0))
+        frame[spec.height - spec.gauge_rows :, :lit] = GAUGE
+        frame[spec.height - spec.gauge_rows :, lit:] = GAUGE_BACK
+    return frame
 
 
 def lane_points(lane: AbstractLane, s: np.ndarray, lateral: float) -> np.ndarray:
@@ -50,17 +87,14 @@ class EgoCamera:
     def __init__(self, spec: CameraSpec | None = None) -> None:
         self.spec = spec or CameraSpec()
         sp = self.spec
-        corners = np.array([[0, 0], [sp.width, 0], [0, sp.height], [sp.width, sp.height]])
-        origin = np.array([sp.ego_x, sp.height / 2])
-        self.view_radius_m = float(np.max(np.linalg.norm(corners - origin, axis=1))) / (
-            sp.pixels_per_meter
-        )
+        ahead, right = sp.metres(np.array([0, sp.width]), np.array([0, sp.height]))
+        self.view_radius_m = float(np.hypot(np.abs(ahead).max(), np.abs(right).max()))
 
     def _to_pixels(self, points: np.ndarray, origin: np.ndarray, heading: float) -> np.ndarray:
         sp = self.spec
         c, s = np.cos(heading), np.sin(heading)
         d = points - origin
-        u = sp.ego_x + sp.pixels_per_meter * (d[:, 0] * c + d[:, 1] * s)
+        u = sp.ego_x + sp.forward_pixels_per_meter * (d[:, 0] * c + d[:, 1] * s)
         v = sp.height / 2 + sp.pixels_per_meter * (-d[:, 0] * s + d[:, 1] * c)
         return np.round(np.stack([u, v], axis=1) * _ONE).astype(np.int32)
 

@@ -52,8 +52,7 @@ def _night(ambient: float, headlight: float) -> Effect:
     def light_map(spec: CameraSpec) -> np.ndarray:
         if spec not in cache:
             y, x = np.mgrid[0 : spec.height, 0 : spec.width].astype(np.float32)
-            dx = (x - spec.ego_x) / spec.pixels_per_meter
-            dy = (y - spec.height / 2) / spec.pixels_per_meter
+            dx, dy = spec.metres(x, y)
             ahead = np.clip(dx, 0, None)
             cone = np.exp(-((dy / (1.5 + 0.35 * ahead)) ** 2)) * np.exp(-ahead / 35.0)
             cone *= (dx > -1.0).astype(np.float32)
@@ -73,7 +72,7 @@ def _fog(visibility_m: float, colour=(200.0, 200.0, 205.0)) -> Effect:
     def apply(frame, rng, spec):
         if spec not in cache:
             y, x = np.mgrid[0 : spec.height, 0 : spec.width].astype(np.float32)
-            dist = np.hypot(x - spec.ego_x, y - spec.height / 2) / spec.pixels_per_meter
+            dist = np.hypot(*spec.metres(x, y))
             cache[spec] = (1.0 - np.exp(-dist / visibility_m))[..., None] * 0.85
         alpha = cache[spec]
         return frame.astype(np.float32) * (1 - alpha) + np.array(colour, np.float32) * alpha

@@ -46,6 +46,12 @@ def sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
+def episode_seed(seed: int, split: str, episode: int) -> int:
+    """Independent, reproducible seeds per (split, episode): no episode is in two splits."""
+    code = SPLITS.index(split)
+    return int(np.random.SeedSequence([seed, code, episode]).generate_state(1)[0])
+
+
 def shard_dir(root: Path, split: str, index: int) -> Path:
     return Path(root) / split / f"shard-{index:05d}"
 
@@ -152,17 +158,24 @@ class DemoSplit:
 
     root: Path
     split: str
+    # Complete shard directories outside the dataset appended to this split (DAgger's
+    # relabelled frames), verified against their checksums.
+    extra_shards: tuple[Path, ...] = ()
 
     def __post_init__(self) -> None:
         manifest = json.loads((Path(self.root) / MANIFEST).read_text())
         self.manifest = manifest
-        self.shards = [
-            {
-                name: np.load(Path(self.root) / entry["path"] / f"{name}.npy", mmap_mode="r")
-                for name in ARRAYS
-            }
+        paths = [
+            Path(self.root) / entry["path"]
             for entry in manifest["shards"]
             if entry["split"] == self.split and entry["frames"] > 0
+        ]
+        for extra in self.extra_shards:
+            if verify_shard(Path(extra))["frames"] > 0:
+                paths.append(Path(extra))
+        self.shards = [
+            {name: np.load(path / f"{name}.npy", mmap_mode="r") for name in ARRAYS}
+            for path in paths
         ]
         sizes = [len(shard["frames"]) for shard in self.shards]
         self.offsets = np.cumsum([0, *sizes])

@@ -21,7 +21,7 @@ from highway_env.vehicle.kinematics import Vehicle
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas.driving.actions import MAX_ACCELERATION, MAX_STEERING, from_vehicle_command, to_command
-from gfpas.driving.camera import CameraSpec, EgoCamera
+from gfpas.driving.camera import CameraSpec, EgoCamera, draw_speed_gauge
 from gfpas.driving.conditions import apply_condition
 from gfpas.driving.domains import DomainConfig, RoadConfig
 from gfpas.driving.fast_traffic import FastIDMVehicle, FastRoad
@@ -237,12 +237,17 @@ class DriveEnv(gym.Env):
         }
 
     def _observe(self) -> np.ndarray:
-        clean = self.camera.render(self._core.road, self._core.vehicle)
-        self._frame = apply_condition(self.condition, clean, self.np_random, self.camera.spec)
+        scene = self.camera.render(self._core.road, self._core.vehicle)
+        frame = apply_condition(self.condition, scene, self.np_random, self.camera.spec)
+        self._frame = self.with_gauge(frame)
         return self._frame
 
+    def with_gauge(self, frame: np.ndarray) -> np.ndarray:
+        """`frame` with the ego's speed gauge drawn in (the dashboard is not weathered)."""
+        return draw_speed_gauge(frame, float(self._core.vehicle.speed), self.camera.spec)
+
     def render_clean(self) -> np.ndarray:
-        """The current frame without the visual condition."""
+        """The current frame without the visual condition (and without the gauge)."""
         return self.camera.render(self._core.road, self._core.vehicle)
 
     def _lane_info(self) -> dict[str, float]:
@@ -262,6 +267,9 @@ class DriveEnv(gym.Env):
         off_road = position.off_road and not collision
         in_violation, violation_started = self._tracker.update(position, self.dt)
         crashed = collision or off_road
+        # Leaving the road crosses its edge first: that violation is the crash itself, and is
+        # counted once, as a crash (the counters take back its onset).
+        violation_was_crash = off_road and in_violation
         self._steps += 1
         terminated = crashed
         truncated = not terminated and self._steps >= self.max_steps
@@ -272,6 +280,7 @@ class DriveEnv(gym.Env):
             "off_road": off_road,
             "lane_violation": in_violation,
             "lane_violation_started": violation_started,
+            "lane_violation_was_crash": violation_was_crash,
             "distance_m": float(max(ego.speed, 0.0)) * self.dt,
             "lane_width": position.lane_width_m,
             **self._lane_info(),

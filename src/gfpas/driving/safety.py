@@ -4,7 +4,8 @@ A lane violation is the car body crossing a marking it may not cross: a continuo
 the road's edge at once, or a dashed line between two lanes when it straddles it for longer
 than `max_straddle_s` (a lane change crosses one in about a second). It counts as one event
 when it starts. Leaving the road (the car's centre more than `off_road_margin_m` past the
-edge) ends the episode and counts as a crash.
+edge) ends the episode and counts as one crash; the edge crossing that led there is not also
+counted as a lane violation.
 """
 
 from __future__ import annotations
@@ -131,7 +132,10 @@ class SafetyCounters:
         self.driving_time_s += dt
         self.collisions += int(info["collision"])
         self.off_road += int(info["off_road"])
-        self.lane_violations += int(info["lane_violation_started"])
+        # An off-road exit's edge crossing is the crash, not also a lane violation.
+        self.lane_violations += int(info["lane_violation_started"]) - int(
+            info["lane_violation_was_crash"]
+        )
 
     def add(self, other: SafetyCounters) -> None:
         for key, value in asdict(other).items():

@@ -6,7 +6,9 @@ maximises, is −(minimum validation total loss over the last 5 epochs).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from pathlib import Path
 
 import lightning as L
 import torch
@@ -115,3 +117,21 @@ class BehaviouralCloning(L.LightningModule):
 
     def configure_optimizers(self):
         return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
+
+
+def save_policy(model: BehaviouralCloning, path: Path) -> Path:
+    """Write `model` as a checkpoint that `BehaviouralCloning.load_from_checkpoint` (and so
+    task=evaluate) loads with weights_only=True; written to a temporary name, then renamed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save(
+        {
+            "state_dict": model.state_dict(),
+            "hyper_parameters": dict(model.hparams),
+            "pytorch-lightning_version": L.__version__,
+        },
+        tmp,
+    )
+    tmp.replace(path)
+    return path

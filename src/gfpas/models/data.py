@@ -50,7 +50,8 @@ def evenly_spaced(length: int, count: int | None) -> np.ndarray:
 
 class DemoDataModule(L.LightningDataModule):
     """Train/val/test loaders; `limits` caps a split's frames (evenly spaced), as the search's
-    children train on a subset to keep a child training short."""
+    children train on a subset to keep a child training short; `extra_train` shards (DAgger's
+    relabelled frames) join the training split."""
 
     def __init__(
         self,
@@ -59,6 +60,7 @@ class DemoDataModule(L.LightningDataModule):
         num_workers: int = 0,
         seed: int = 0,
         limits: dict[str, int | None] | None = None,
+        extra_train: tuple[Path, ...] = (),
     ):
         super().__init__()
         self.root = Path(root)
@@ -66,7 +68,10 @@ class DemoDataModule(L.LightningDataModule):
         self.num_workers = num_workers
         self.seed = seed
         self.limits = limits or {}
-        self.splits = {name: DemoSplit(self.root, name) for name in ("train", "val", "test")}
+        self.splits = {
+            name: DemoSplit(self.root, name, tuple(extra_train) if name == "train" else ())
+            for name in ("train", "val", "test")
+        }
         for name, split in self.splits.items():
             if len(split) == 0:
                 raise ValueError(f"dataset {self.root} has no {name} frames: collect more episodes")

@@ -22,18 +22,26 @@ def _moving_average(values: list[float], window: int) -> list[float]:
 
 
 def adaptation_figures(runs: dict, out_dir: Path, client: MlflowClient, window: int = 10):
-    """Fig. 4 (reward % per episode, averaged over `window` episodes) and crashes vs steps."""
-    rewards, crashes = {}, {}
+    """The centre's reward % per iteration (the adaptation curve), Fig. 4 (the perturbed
+    policies' reward % per episode, averaged over `window` episodes) and crashes vs steps."""
+    rewards, crashes, centre = {}, {}, {}
     for (model, init), run in sorted(runs.items()):
         label = f"{model}, {'w.' if init == 'demo' else 'w.o.'} demo"
         episodes, values = metric_series(client, run.info.run_id, "adapt/episode_reward_pct")
         rewards[label] = (episodes, _moving_average(values, window))
+        centre[label] = metric_series(client, run.info.run_id, "adapt/centre_reward_pct")
         steps = dict(zip(*metric_series(client, run.info.run_id, "adapt/env_steps"), strict=True))
         iterations, counts = metric_series(client, run.info.run_id, "adapt/cumulative_crashes")
         crashes[label] = ([steps[i] for i in iterations], counts)
     return [
         line_plot(
-            [(f"reward % (mean of last {window} episodes)", rewards)],
+            [("centre policy's reward % (fixed target episodes)", centre)],
+            "iteration",
+            out_dir / "centre_reward_vs_iteration.png",
+            "Adaptation curve: the centre policy in the target domain",
+        ),
+        line_plot(
+            [(f"perturbed policies' reward % (mean of last {window} episodes)", rewards)],
             "episode",
             out_dir / "fig4_reward_per_episode.png",
             "Adaptation in the target domain",

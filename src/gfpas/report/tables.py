@@ -20,8 +20,17 @@ def _short(run: Run) -> str:
     return f"`{run.info.run_id[:8]}`"
 
 
+def bc_evaluations(client: MlflowClient, preset: str) -> dict:
+    """The newest task=evaluate run of each (model, domain) that drove a BC checkpoint."""
+    return newest_by(
+        finished_runs(client, "evaluate", preset, "tags.`gfpas.policy_source` = 'bc'"),
+        lambda r: (tag(r, "model"), tag(r, "domain")),
+    )
+
+
 def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
     runs = newest_by(finished_runs(client, "bc", preset), lambda r: tag(r, "model"))
+    driven = bc_evaluations(client, preset)
     reference = paper.get("bc_results", {})
     table = Table(
         "Table 2 — behavioural cloning: total MSE (steering + throttle + brake)",
@@ -31,6 +40,11 @@ def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
             "train",
             "val",
             "test (target)",
+            "source: episodes",
+            "crash-free %",
+            "reward %",
+            "target: episodes",
+            "crash-free %",
             "reward %",
             "paper params",
             "paper train",
@@ -40,8 +54,9 @@ def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
         ],
         notes=[
             "Ours: highway-env demonstrations, train/val in the source conditions, test in the "
-            "held-out target conditions; the paper's: GTA V, 2,267,662 frames. Reward %: "
-            "closed-loop episodes driven by the network."
+            "held-out target conditions; the paper's: GTA V, 2,267,662 frames. Source / target: "
+            "closed-loop episodes driven by the network (task=evaluate, seeded): crash-free % "
+            "of episodes and mean reward % (2 a step over the time limit = 100)."
         ],
     )
     for model in sorted(runs, key=lambda m: (m not in reference, m)):
@@ -53,7 +68,8 @@ def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
                 fmt(m.get("bc/train_total_mse")),
                 fmt(m.get("bc/val_total_mse_min")),
                 fmt(m.get("bc/test_total_mse")),
-                fmt(m.get("bc/eval_reward_pct"), ".1f"),
+                *_driving_cells(driven.get((model, "source"))),
+                *_driving_cells(driven.get((model, "target"))),
                 fmt(p.get("params"), ","),
                 fmt(p.get("train"), ".3f"),
                 fmt(p.get("val"), ".3f"),
@@ -62,6 +78,17 @@ def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
             ]
         )
     return table
+
+
+def _driving_cells(run: Run | None) -> list[str]:
+    if run is None:
+        return ["–", "–", "–"]
+    m = run.data.metrics
+    return [
+        fmt(m.get("evaluate/episodes"), ".0f"),
+        fmt(m.get("evaluate/crash_free_pct"), ".0f"),
+        fmt(m.get("evaluate/reward_pct"), ".1f"),
+    ]
 
 
 def best_architecture(client: MlflowClient, run: Run) -> str:
@@ -144,22 +171,26 @@ def table3(client: MlflowClient, preset: str, paper: dict) -> Table:
         [
             "case",
             "converged",
+            "iterations",
             "episodes",
             "env steps",
             "driving h",
             "wall-clock min",
             "crashes",
+            "crashes / episode",
             "lane violations",
-            "final reward %",
+            "centre reward % start → end",
             "paper wall-clock h",
             "paper crashes",
             "paper lane violations",
             "run",
         ],
         notes=[
-            "Counts until the averaged reward per episode reached the convergence level; a "
-            "run that did not converge within its budget shows its totals prefixed by ≥. "
-            "Every episode of every perturbed policy counts. Paper: GTA V, hours of play."
+            "Converged: the centre policy (the current iterate, driven on fixed seeded "
+            "episodes at every iteration) reached the convergence level; counts are until "
+            "then, or the whole run's totals prefixed by ≥ when it did not converge within its "
+            "budget. Every episode counts, the centre's and every perturbed policy's. "
+            "Crashes / episode is over the whole run. Paper: GTA V, hours of play."
         ],
     )
     cases = [c for c in FOUR_CASES if c in runs] + sorted(set(runs) - set(FOUR_CASES))
@@ -176,13 +207,16 @@ def table3(client: MlflowClient, preset: str, paper: dict) -> Table:
             [
                 f"({number}) {model}, {'w.' if init == 'demo' else 'w.o.'} demo",
                 "yes" if converged else "no",
+                prefix + fmt(_iterations(m, converged), ".0f"),
                 prefix + fmt(m.get(f"{key}episodes"), ",.0f"),
                 prefix + fmt(m.get(f"{key}{steps_key}"), ",.0f"),
                 prefix + fmt(drive / 3600 if drive is not None else None, ".3f"),
                 prefix + fmt(wall / 60 if wall is not None else None, ".1f"),
                 prefix + fmt(m.get(f"{key}crashes"), ",.0f"),
+                fmt(crashes_per_episode(m), ".3f"),
                 prefix + fmt(m.get(f"{key}lane_violations"), ",.0f"),
-                fmt(m.get("adapt/final_averaged_reward_pct"), ".1f"),
+                f"{fmt(m.get('adapt/initial_centre_reward_pct'), '.1f')} → "
+                f"{fmt(m.get('adapt/final_centre_reward_pct'), '.1f')}",
                 fmt(p.get("wall_clock_h"), ","),
                 fmt(p.get("crashes"), ","),
                 fmt(p.get("lane_violations"), ","),
@@ -190,6 +224,18 @@ def table3(client: MlflowClient, preset: str, paper: dict) -> Table:
             ]
         )
     return table
+
+
+def _iterations(metrics: dict, converged: bool) -> float | None:
+    if converged:
+        return metrics.get("adapt/until_convergence_iteration")
+    evaluations = metrics.get("adapt/centre_iterations")
+    return evaluations - 1 if evaluations is not None else None
+
+
+def crashes_per_episode(metrics: dict) -> float | None:
+    crashes, episodes = metrics.get("adapt/total_crashes"), metrics.get("adapt/total_episodes")
+    return crashes / episodes if crashes is not None and episodes else None
 
 
 def _settings_runs(client: MlflowClient, preset: str) -> dict:
@@ -208,12 +254,17 @@ def table4(client: MlflowClient, preset: str, paper: dict) -> Table:
             "model",
             "behavioural cloning",
             *(f"demo S, reward {s}" for s in SETTINGS),
+            "BC target reward %",
+            *(f"reward {s}: target reward %" for s in SETTINGS),
             "paper BC",
             *(f"paper reward {s}" for s in SETTINGS),
         ],
         notes=[
             "Behavioural cloning = the demo-initialised policy before adaptation. The paper "
-            "gives the Bojarski model only for reward S+T."
+            "gives the Bojarski model only for reward S+T. Target reward %: closed loop, mean "
+            "reward of the policy before (BC) and after adaptation over the same seeded "
+            "target-domain test episodes (not counted in the lifetime, driven by every "
+            "setting, also S)."
         ],
     )
     for model in sorted({m for m, _ in runs}):
@@ -232,11 +283,18 @@ def table4(client: MlflowClient, preset: str, paper: dict) -> Table:
                     fmt(r.data.metrics.get("adapt/final_test_total_mse")) if r else "–"
                     for r in ours
                 ),
+                fmt(_target_reward(first, "initial"), ".1f"),
+                *(fmt(_target_reward(r, "final"), ".1f") if r else "–" for r in ours),
                 fmt(p.get("behavioral_cloning"), ".3f"),
                 *(fmt(v, ".0e") for v in paper_cols),
             ]
         )
     return table
+
+
+def _target_reward(run: Run, when: str) -> float | None:
+    """Closed-loop target reward % of a run's policy before or after adaptation."""
+    return run.data.metrics.get(f"adapt/{when}_target_reward_pct")
 
 
 def table5(client: MlflowClient, preset: str, paper: dict) -> Table:

@@ -13,6 +13,7 @@ from gfpas.tasks import (
     collect,
     describe,
     es_bench,
+    evaluate,
     expert_eval,
     report,
     search,
@@ -26,6 +27,7 @@ TASKS: dict[str, Callable[[DictConfig], Any]] = {
     "bc": bc.run,
     "search": search.run,
     "adapt": adapt.run,
+    "evaluate": evaluate.run,
     "report": report.run,
 }
 

@@ -10,6 +10,7 @@ braking is right (Table 5), before and after adaptation.
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass, field
 from enum import Enum
@@ -22,7 +23,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, averaged_reward
 from gfpas.adapt.loop import AdaptPlan, adapt
-from gfpas.adapt.policy import PolicyFamily
+from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
 from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
 from gfpas.driving.dataset import LABELS
 from gfpas.driving.env import as_domain
@@ -30,7 +31,8 @@ from gfpas.driving.scenes import stalled_car_frame
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.models.arch import ArchSpec
-from gfpas.models.cloning import BehaviouralCloning
+from gfpas.models.cloning import BehaviouralCloning, save_policy
+from gfpas.models.closed_loop import drive_policy
 from gfpas.models.data import DemoDataModule
 from gfpas.tasks import bc
 from gfpas.tasks.bc import BcTaskConfig
@@ -42,6 +44,8 @@ from gfpas.tracking.run import tracked_run
 log = logging.getLogger(__name__)
 
 REWARD_DOMAINS = ("source", "target")
+# The adapted policy, a BehaviouralCloning checkpoint that task=evaluate drives.
+ADAPTED_POLICY = "policy.ckpt"
 # A random initialisation has seen no demonstrations, so no dataset statistics either.
 RANDOM_INIT_MEAN, RANDOM_INIT_STD = [127.5] * 3, [64.0] * 3
 
@@ -66,6 +70,14 @@ class AdaptTaskConfig:
     # The paper's reward settings: [target] (T), [source] (S), [source, target] (S+T).
     reward_on: list[str] = field(default_factory=lambda: ["target"])
     episodes_per_member: int = 1
+    # Episodes per reward domain the centre policy drives at every iteration (fixed seeds).
+    centre_episodes: int = "${preset.adapt_centre_episodes}"  # type: ignore[assignment]
+    # layer_relative: noise in units of each layer's weight RMS; absolute: the paper's raw
+    # noise on every weight (with optimizer=laplace: Laplace(0, 0.07)).
+    perturbation: Perturbation = Perturbation.layer_relative
+    # Seeded target-domain episodes driven before and after adaptation by every setting
+    # (Table 4's closed-loop columns); a test, not counted in the lifetime.
+    target_test_episodes: int = "${preset.adapt_centre_episodes}"  # type: ignore[assignment]
     episode_s: float = "${preset.adapt_episode_s}"  # type: ignore[assignment]
     iterations: int = "${preset.adapt_iterations}"  # type: ignore[assignment]
     convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)
@@ -78,12 +90,13 @@ class AdaptTaskConfig:
     def __post_init__(self) -> None:
         self.init = Init(self.init)
         self.rollout = Rollout(self.rollout)
+        self.perturbation = Perturbation(self.perturbation)
         if not self.reward_on or any(d not in REWARD_DOMAINS for d in self.reward_on):
             raise ValueError(
                 f"task.reward_on={list(self.reward_on)} is not allowed: a non-empty list drawn "
                 f"from {list(REWARD_DOMAINS)}"
             )
-        for key in ("episodes_per_member", "iterations"):
+        for key in ("episodes_per_member", "centre_episodes", "iterations", "target_test_episodes"):
             if getattr(self, key) < 1:
                 raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: >= 1")
         if self.episode_s <= 0:
@@ -103,14 +116,20 @@ def initial_policy(cfg: DictConfig) -> BehaviouralCloning:
     return BehaviouralCloning(spec.to_dict(), RANDOM_INIT_MEAN, RANDOM_INIT_STD)
 
 
-def policy_report(family: PolicyFamily, weights: np.ndarray, test_loader, scene) -> dict:
-    """Table 4's test losses and Table 5's scene predictions of the policy with `weights`."""
+def policy_report(
+    family: PolicyFamily, weights: np.ndarray, test_loader, scene, target, episodes, seed
+) -> dict:
+    """Table 4's test losses and closed-loop target reward, and Table 5's scene predictions,
+    of the policy with `weights`."""
     model = family.load(weights)
     losses = model.split_losses(test_loader)
     prediction = family.act(weights[None], scene[None])[0]
+    driven = drive_policy(model, target, episodes, seed).metrics
     return {
         **{f"test_{name}_mse": value for name, value in losses.items()},
         **{f"scene_{label}": float(prediction[i]) for i, label in enumerate(LABELS)},
+        "target_reward_pct": driven["reward_pct"],
+        "target_crash_free_pct": driven["crash_free_pct"],
     }
 
 
@@ -121,7 +140,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     root = ensure_dataset(data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
     model = initial_policy(cfg)
     family = PolicyFamily(model)
-    theta0 = family.flat()
+    parameterisation = Parameterisation.of(family, task.perturbation)
+    theta0 = parameterisation.origin
     domains = {
         name: as_domain(
             {**OmegaConf.to_container(data[name], resolve=True), "episode_s": task.episode_s}
@@ -146,6 +166,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     plan = AdaptPlan(
         tuple(reward_on),
         task.episodes_per_member,
+        task.centre_episodes,
         task.iterations,
         OmegaConf.to_object(task.convergence),
         task.stop_at_convergence,
@@ -154,13 +175,22 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     scene = stalled_car_frame(domains["target"], task.scene_condition)
     name = f"adapt-{cfg.model.name}-{container['task']['init']}-{setting}"
     with tracked_run(cfg, run_name=name, tags=tags, state_dir=state_dir) as run_id:
-        before = policy_report(family, theta0, test_loader, scene)
+        report = functools.partial(
+            policy_report,
+            family,
+            test_loader=test_loader,
+            scene=scene,
+            target=domains["target"],
+            episodes=task.target_test_episodes,
+            seed=cfg.seed,
+        )
+        before = report(theta0)
         optimizer = GradientFreeOptimizer(OmegaConf.to_object(cfg.optimizer))
         rollouts, close = _rollouts(cfg, family, domains)
         try:
             state, lifetime = adapt(
                 optimizer,
-                theta0,
+                parameterisation,
                 rollouts,
                 plan,
                 cfg.seed,
@@ -169,12 +199,14 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             )
         finally:
             close()
-        after = policy_report(family, state.theta, test_loader, scene)
+        adapted = parameterisation.weights(state.theta)
+        after = report(adapted)
+        save_policy(family.load(adapted), state_dir / ADAPTED_POLICY)
         metrics = _final_metrics(lifetime, state.wall_time_s, plan, before, after, theta0.size)
         log_metrics(metrics)
     log.info(
         "adapt %s (%s, %s): converged=%s, %d crashes and %d lane violations in %d episodes; "
-        "averaged reward %.1f %%",
+        "centre reward %.1f %% at the start, %.1f %% at the end",
         cfg.model.name,
         container["task"]["init"],
         setting,
@@ -182,11 +214,13 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         lifetime.counters.crashes,
         lifetime.counters.lane_violations,
         lifetime.counters.episodes,
-        metrics["adapt/final_averaged_reward_pct"],
+        metrics["adapt/initial_centre_reward_pct"],
+        metrics["adapt/final_centre_reward_pct"],
     )
     return {
         "run_id": run_id,
         "state_dir": str(state_dir),
+        "policy": str(state_dir / ADAPTED_POLICY),
         "lifetime": lifetime.to_json(),
         **metrics,
     }
@@ -217,6 +251,11 @@ def _final_metrics(
         "adapt/final_averaged_reward_pct": averaged_reward(
             lifetime.episode_rewards, plan.convergence.window
         ),
+        "adapt/initial_centre_reward_pct": lifetime.centre_rewards[0],
+        "adapt/final_centre_reward_pct": lifetime.centre_rewards[-1],
+        "adapt/best_centre_reward_pct": max(lifetime.centre_rewards),
+        "adapt/centre_iterations": len(lifetime.centre_rewards),
+        "adapt/total_centre_crashes": lifetime.centre_counters.crashes,
         "adapt/total_crashes": counters.crashes,
         "adapt/total_lane_violations": counters.lane_violations,
         "adapt/total_episodes": counters.episodes,

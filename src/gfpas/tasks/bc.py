@@ -9,24 +9,22 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import lightning as L
-import numpy as np
-import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from gfpas.driving.env import DriveEnv, as_domain
-from gfpas.driving.rollout import run_episode
-from gfpas.driving.safety import SafetyCounters
+from gfpas.driving.dataset import episode_seed
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import parameter_count
 from gfpas.models.cloning import BehaviouralCloning, LossHistory, r1
+from gfpas.models.closed_loop import drive_policy, network_policy
+from gfpas.models.dagger import DaggerConfig, relabelled_shard
 from gfpas.models.data import DemoDataModule, channel_statistics
-from gfpas.tasks.collect import CollectTaskConfig, ensure_dataset, episode_seed
+from gfpas.tasks.collect import CollectTaskConfig, ensure_dataset
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.params import digest
 from gfpas.tracking.run import tracked_run
@@ -44,6 +42,8 @@ class BcTaskConfig:
     num_workers: int = 0
     # Closed-loop check after training: episodes driven by the network in `domain`.
     eval_episodes: int = "${preset.bc_eval_episodes}"  # type: ignore[assignment]
+    # Optional DAgger rounds after the first `epochs` (off by default).
+    dagger: DaggerConfig = field(default_factory=DaggerConfig)
 
     def __post_init__(self) -> None:
         for key in ("epochs", "batch_size"):
@@ -68,33 +68,11 @@ class EpochMetrics(LossHistory):
         log_metrics(metrics, step=trainer.current_epoch)
 
 
-def network_policy(model: BehaviouralCloning):
-    model.eval()
-
-    def act(observation: np.ndarray, env) -> np.ndarray:
-        with torch.no_grad():
-            return model(torch.from_numpy(np.ascontiguousarray(observation))[None])[0].numpy()
-
-    return act
-
-
 def drive(model: BehaviouralCloning, domain: dict, episodes: int, seed: int) -> dict[str, float]:
     """Closed-loop: `episodes` driven by the network; the paper warns MSE is not driving."""
-    env = DriveEnv(as_domain(domain))
-    policy = network_policy(model)
-    total, rewards = SafetyCounters(), []
-    for k in range(episodes):
-        episode = run_episode(env, episode_seed(seed, "test", 2_000_000 + k), policy)
-        total.add(episode.counters)
-        rewards.append(episode.reward_pct)
-    return {
-        "bc/eval_episodes": episodes,
-        "bc/eval_crashes": total.crashes,
-        "bc/eval_crashes_per_km": total.per_km(total.crashes),
-        "bc/eval_lane_violations_per_km": total.per_km(total.lane_violations),
-        "bc/eval_km": total.km,
-        "bc/eval_reward_pct": float(np.mean(rewards)),
-    }
+    metrics = drive_policy(model, domain, episodes, seed).metrics
+    keys = ("episodes", "crash_free_pct", "crashes", "crashes_per_km", "lane_violations_per_km")
+    return {f"bc/eval_{k}": metrics[k] for k in (*keys, "km", "reward_pct")}
 
 
 # Written when a training has finished: what `ensure_trained` looks for.
@@ -135,6 +113,24 @@ def ensure_trained(cfg: DictConfig) -> Path:
     return state_dir / "last.ckpt"
 
 
+def _trainer(max_epochs: int, state_dir: Path, history: EpochMetrics) -> L.Trainer:
+    return L.Trainer(
+        max_epochs=max_epochs,
+        accelerator="auto",
+        devices=1,
+        logger=False,
+        callbacks=[
+            # last.ckpt rewritten after every epoch (monitor=None keeps only the latest).
+            ModelCheckpoint(
+                dirpath=state_dir, filename="last", save_top_k=1, enable_version_counter=False
+            ),
+            history,
+        ],
+        enable_model_summary=False,
+        num_sanity_val_steps=0,
+    )
+
+
 def run(cfg: DictConfig) -> dict[str, Any]:
     task = cfg.task
     spec = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
@@ -151,26 +147,39 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         model = BehaviouralCloning(spec.to_dict(), mean, std, lr=task.lr)
         history = EpochMetrics()
         last = state_dir / "last.ckpt"
-        trainer = L.Trainer(
-            max_epochs=task.epochs,
-            accelerator="auto",
-            devices=1,
-            logger=False,
-            callbacks=[
-                # last.ckpt rewritten after every epoch (monitor=None keeps only the latest).
-                ModelCheckpoint(
-                    dirpath=state_dir, filename="last", save_top_k=1, enable_version_counter=False
-                ),
-                history,
-            ],
-            enable_model_summary=False,
-            num_sanity_val_steps=0,
-        )
         if last.exists():
             log.info("resuming behavioural cloning from %s", last)
+        trainer = _trainer(task.epochs, state_dir, history)
         trainer.fit(
             model, datamodule=data, ckpt_path=last if last.exists() else None, weights_only=True
         )
+        relabelled = []
+        for round_ in range(1, task.dagger.rounds + 1):
+            # The policy as it is after the previous round drives; the expert labels it. A
+            # resumed run finds the round's shard on disk and its epochs in last.ckpt.
+            source = {
+                **OmegaConf.to_container(task.data.source, resolve=True),
+                "episode_s": float(task.data.episode_s),
+            }
+            first = 3_000_000 + 1_000 * round_
+            seeds = [
+                episode_seed(cfg.seed, "train", first + k) for k in range(task.dagger.episodes)
+            ]
+            shard = state_dir / "dagger" / f"round-{round_:02d}"
+            record = relabelled_shard(network_policy(model), source, seeds, shard, first)
+            relabelled.append(shard)
+            log.info(
+                "DAgger round %d: %d frames relabelled by the expert (%d of %d episodes crashed)",
+                round_,
+                record["frames"],
+                record["crashed_episodes"],
+                len(seeds),
+            )
+            data = DemoDataModule(
+                root, task.batch_size, task.num_workers, cfg.seed, extra_train=tuple(relabelled)
+            )
+            trainer = _trainer(task.epochs + round_ * task.dagger.epochs, state_dir, history)
+            trainer.fit(model, datamodule=data, ckpt_path=last, weights_only=True)
         tested = trainer.test(model, datamodule=data, verbose=False)[0]
         metrics = {f"bc/{k}": float(v) for k, v in tested.items()}
         train = {

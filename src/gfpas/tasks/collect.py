@@ -18,11 +18,13 @@ import mlflow
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from gfpas.driving.camera import draw_speed_gauge
 from gfpas.driving.conditions import CONDITIONS, apply_condition, condition_grid
 from gfpas.driving.dataset import (
     MANIFEST,
     SPLITS,
     ShardWriter,
+    episode_seed,
     read_shard_record,
     remove_partial_shards,
     shard_dir,
@@ -30,6 +32,7 @@ from gfpas.driving.dataset import (
 )
 from gfpas.driving.domains import ROADS, DomainConfig
 from gfpas.driving.env import DriveEnv, as_domain
+from gfpas.driving.noise_injection import ActionNoiseConfig, NoisyExpert
 from gfpas.driving.rollout import expert_policy, run_episode
 from gfpas.driving.safety import SafetyCounters
 from gfpas.progress import ProgressLine
@@ -38,7 +41,6 @@ from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
 
 log = logging.getLogger(__name__)
-_SPLIT_CODES = {name: code for code, name in enumerate(SPLITS)}
 
 
 @dataclass
@@ -53,6 +55,8 @@ class CollectTaskConfig:
     episodes_per_shard: int = 4
     workers: int = 2
     grid_samples: int = 4
+    # Noise injected into the executed action of train/val episodes; labels stay clean.
+    noise: ActionNoiseConfig = field(default_factory=ActionNoiseConfig)
 
     def __post_init__(self) -> None:
         for key in ("train_episodes", "val_episodes", "test_episodes"):
@@ -65,11 +69,6 @@ class CollectTaskConfig:
             raise ValueError(f"task.episode_s={self.episode_s!r} is not allowed: must be > 0")
 
 
-def episode_seed(seed: int, split: str, episode: int) -> int:
-    """Independent, reproducible seeds per (split, episode): no episode is in two splits."""
-    return int(np.random.SeedSequence([seed, _SPLIT_CODES[split], episode]).generate_state(1)[0])
-
-
 def dataset_identity(task: DictConfig, seed: int) -> dict[str, Any]:
     keys = (
         "source",
@@ -79,6 +78,7 @@ def dataset_identity(task: DictConfig, seed: int) -> dict[str, Any]:
         "test_episodes",
         "episode_s",
         "episodes_per_shard",
+        "noise",
     )
     tree = OmegaConf.to_container(task, resolve=True, enum_to_str=True)
     return {"seed": seed, **{k: tree[k] for k in keys}}
@@ -87,6 +87,7 @@ def dataset_identity(task: DictConfig, seed: int) -> dict[str, Any]:
 def plan_shards(task: DictConfig, seed: int) -> list[dict[str, Any]]:
     counts = {"train": task.train_episodes, "val": task.val_episodes, "test": task.test_episodes}
     per_shard = task.episodes_per_shard
+    noise = OmegaConf.to_container(task.noise, resolve=True)
     jobs = []
     for split, episodes in counts.items():
         domain = "target" if split == "test" else "source"
@@ -99,6 +100,7 @@ def plan_shards(task: DictConfig, seed: int) -> list[dict[str, Any]]:
                     "episodes": ids,
                     "domain": domain,
                     "seeds": [episode_seed(seed, split, e) for e in ids],
+                    "noise": noise if noise["enabled"] and split in noise["splits"] else None,
                 }
             )
     return jobs
@@ -115,14 +117,16 @@ def collect_shard(job: dict[str, Any]) -> dict[str, Any]:
     writer = ShardWriter()
     counters = SafetyCounters()
     crashed = 0
+    noise = ActionNoiseConfig(**job["noise"]) if job["noise"] else None
     for episode, seed in zip(job["episodes"], job["seeds"], strict=True):
         step = [0]
+        policy = NoisyExpert(noise, seed) if noise else expert_policy
 
-        def record(observation, action, info, episode=episode, step=step):
+        def record(observation, action, info, episode=episode, step=step, policy=policy):
             pre = info["pre"]
             writer.add(
                 observation,
-                action,
+                policy.label if noise else action,  # the expert's clean action
                 episode,
                 step[0],
                 info["road"],
@@ -132,7 +136,7 @@ def collect_shard(job: dict[str, Any]) -> dict[str, Any]:
             )
             step[0] += 1
 
-        result = run_episode(env, seed, expert_policy, on_step=record)
+        result = run_episode(env, seed, policy, on_step=record)
         counters.add(result.counters)
         crashed += int(result.crashed)
     summary = {
@@ -153,10 +157,13 @@ def sample_grid(task: DictConfig, seed: int, samples: int) -> np.ndarray:
         env.reset(seed=episode_seed(seed, "train", 10_000 + k))
         for _ in range(10):
             env.step(env.expert_action())
-        scenes.append(env.render_clean())
+        scenes.append((env.render_clean(), float(env.ego.speed)))
     rng = np.random.default_rng(seed)
     frames = {
-        name: [apply_condition(name, s, rng, env.camera.spec) for s in scenes]
+        name: [
+            draw_speed_gauge(apply_condition(name, s, rng, env.camera.spec), v, env.camera.spec)
+            for s, v in scenes
+        ]
         for name in CONDITIONS
     }
     return condition_grid(frames)

@@ -10,10 +10,10 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from gfpas.driving.dataset import episode_seed
 from gfpas.driving.env import DriveEnv, as_domain
 from gfpas.driving.rollout import expert_policy, run_episode
 from gfpas.driving.safety import SafetyCounters
-from gfpas.tasks.collect import episode_seed
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
 

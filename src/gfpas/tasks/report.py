@@ -15,7 +15,7 @@ from pathlib import Path
 from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
-from gfpas.report import figures, tables
+from gfpas.report import claims, figures, tables
 from gfpas.report.paper import paper_results
 from gfpas.report.runs import search_runs
 from gfpas.tracking.git import git_commit
@@ -75,7 +75,10 @@ def run(cfg: DictConfig) -> dict[str, str]:
         ),
         "",
     ]
-    body = [t.markdown() for t in built]
+    body = [
+        claims.markdown(claims.all_claims(client, preset), preset),
+        *(t.markdown() for t in built),
+    ]
     images = [f"![{p.stem}]({p.name})\n" for p in plots]
     (out / "report.md").write_text("\n".join([*header, *body, "## Plots", "", *images]))
     (out / "tables.tex").write_text("\n".join(t.latex() for t in built))

@@ -48,11 +48,23 @@ METRICS: dict[str, str] = {
     "bc/r1": "R1 = −(minimum validation total MSE over the last 5 epochs), the search's reward.",
     "bc/val_total_mse_min": "Lowest validation total MSE over all epochs.",
     "bc/eval_episodes": "Closed-loop episodes driven by the trained network in `domain`.",
+    "bc/eval_crash_free_pct": "Percent of those episodes that ended without a crash.",
     "bc/eval_crashes": "Crashes (collisions plus off-road exits) in those episodes.",
     "bc/eval_crashes_per_km": "Crashes per km driven in those episodes.",
     "bc/eval_lane_violations_per_km": "Lane-violation events per km in those episodes.",
     "bc/eval_km": "Kilometres the network drove in those episodes.",
     "bc/eval_reward_pct": "Mean episode reward in % of the maximum (2 a step over the time limit).",
+    # task=evaluate, once at the end: a policy's seeded episodes in `domain` (bc's eval seeds).
+    "evaluate/episodes": "Episodes the evaluated policy drove in `domain`.",
+    "evaluate/crash_free_pct": "Percent of those episodes that ended without a crash.",
+    "evaluate/crashes": "Crashes (collisions plus off-road exits) in those episodes.",
+    "evaluate/crashes_per_km": "Crashes per km driven.",
+    "evaluate/lane_violations": "Lane-violation events (counted once at each onset).",
+    "evaluate/lane_violations_per_km": "Lane-violation events per km driven.",
+    "evaluate/km": "Kilometres the policy drove in those episodes.",
+    "evaluate/reward_pct": "Mean episode reward in % of the maximum (2 a step over the time "
+    "limit).",
+    "evaluate/reward_pct_std": "Standard deviation of the episode reward % across the episodes.",
     # task=search, per iteration (es: controller iteration; random: one draw per step).
     "search/reward": "Reward R of the child the controller's current weights decode (es, greedy) "
     "or of the child drawn (random); penalised children get their recorded penalty.",
@@ -73,6 +85,12 @@ METRICS: dict[str, str] = {
     "search/final_child_trainings": "Child trainings the run used in all.",
     # task=adapt, per iteration (step = iteration). Lifetime counters count every episode of
     # every perturbed policy since the run began, across resumes.
+    "adapt/centre_reward_pct": "Mean reward % of the centre policy (the iterate before this "
+    "iteration's update; step 0 is the starting policy) on its fixed episodes: the adaptation "
+    "curve and the convergence test.",
+    "adapt/centre_crashes": "Crashes of the centre policy's episodes over the lifetime so far.",
+    "adapt/centre_step_rms": "RMS of the iterate's move in this update, in the optimizer's "
+    "coordinates (with layer_relative perturbations: in units of each layer's weight RMS).",
     "adapt/reward_pct": "Mean reward % of the iteration's perturbed policies (their score).",
     "adapt/best_member_reward_pct": "Highest reward % among the iteration's perturbed policies.",
     "adapt/averaged_reward_pct": "Mean reward % of the last `convergence.window` episodes "
@@ -88,8 +106,14 @@ METRICS: dict[str, str] = {
     "adapt/episode_reward_pct": "Reward % of each episode, in the order driven (paper Fig. 4).",
     # task=adapt, once at the end.
     "adapt/params": "Parameters of the adapted policy (the optimizer's dimension).",
-    "adapt/converged": "1 if the averaged reward reached the convergence level, else 0.",
+    "adapt/converged": "1 if the centre's reward % reached the convergence level, else 0.",
     "adapt/final_averaged_reward_pct": "Averaged reward % of the last window at the end.",
+    "adapt/initial_centre_reward_pct": "Centre reward % of the starting policy (iteration 0).",
+    "adapt/final_centre_reward_pct": "Centre reward % of the final policy.",
+    "adapt/best_centre_reward_pct": "Highest centre reward % over the run.",
+    "adapt/centre_iterations": "Centre evaluations (iterations + 1 when the budget ran out).",
+    "adapt/total_centre_crashes": "Crashes of the centre's episodes over the whole run (they "
+    "are part of adapt/total_crashes).",
     "adapt/total_crashes": "Crashes over the whole run.",
     "adapt/total_lane_violations": "Lane-violation events over the whole run.",
     "adapt/total_episodes": "Episodes over the whole run.",
@@ -120,6 +144,13 @@ for _when, _which in (("initial", "the starting policy"), ("final", "the adapted
         METRICS[f"adapt/{_when}_scene_{_label}"] = (
             f"Predicted {_label} of {_which} on the stalled-car scene (braking is right)."
         )
+    METRICS[f"adapt/{_when}_target_reward_pct"] = (
+        f"Closed-loop mean reward % of {_which} over the seeded target-domain test episodes "
+        "(task.target_test_episodes; not counted in the lifetime)."
+    )
+    METRICS[f"adapt/{_when}_target_crash_free_pct"] = (
+        f"Percent of those target test episodes {_which} drove without a crash."
+    )
 # task=bc, per epoch (step = epoch; train_* are epoch means with dropout on) and, for test_*,
 # once after training. The total is the sum of the three, the paper's "total loss".
 for _stage, _what in (

@@ -1,0 +1,76 @@
+"""Driving a trained network closed-loop: seeded episodes, their totals, recorded frames.
+
+Used by task=evaluate, by task=bc's check after training and by task=adapt's target test.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from gfpas.driving.dataset import episode_seed
+from gfpas.driving.env import DriveEnv, as_domain
+from gfpas.driving.rollout import Episode, Policy, run_episode
+from gfpas.driving.safety import SafetyCounters
+from gfpas.models.cloning import BehaviouralCloning
+
+
+@dataclass
+class DriveResult:
+    """What `drive_policy` measured: the totals, each episode, and the recorded frames."""
+
+    # episodes, crash_free_pct, crashes, crashes_per_km, lane_violations,
+    # lane_violations_per_km, km, reward_pct (mean over episodes), reward_pct_std.
+    metrics: dict[str, float]
+    episodes: list[Episode]
+    # One list per recorded episode: the uint8 (66, 200, 3) observation of each step.
+    frames: list[list[np.ndarray]] = field(default_factory=list)
+
+
+def network_policy(model: BehaviouralCloning) -> Policy:
+    """The network as a driving policy (eval mode, no gradients)."""
+    model.eval()
+
+    def act(observation: np.ndarray, env: DriveEnv) -> np.ndarray:
+        with torch.no_grad():
+            return model(torch.from_numpy(np.ascontiguousarray(observation))[None])[0].numpy()
+
+    return act
+
+
+def _recorder(frames: list[np.ndarray]):
+    """An `on_step` that keeps a copy of each observation the policy acted on."""
+    return lambda observation, action, info: frames.append(observation.copy())
+
+
+def drive_policy(
+    model: BehaviouralCloning, domain: dict, episodes: int, seed: int, record: int = 0
+) -> DriveResult:
+    """Drive `episodes` seeded episodes of `domain` with the network; keep the frames the
+    network saw in the first `record` of them."""
+    env = DriveEnv(as_domain(domain))
+    policy = network_policy(model)
+    total, driven, frames = SafetyCounters(), [], []
+    for k in range(episodes):
+        on_step = None
+        if k < record:
+            frames.append([])
+            on_step = _recorder(frames[-1])
+        episode = run_episode(env, episode_seed(seed, "test", 2_000_000 + k), policy, on_step)
+        total.add(episode.counters)
+        driven.append(episode)
+    rewards = [episode.reward_pct for episode in driven]
+    metrics = {
+        "episodes": episodes,
+        "crash_free_pct": 100.0 * sum(not episode.crashed for episode in driven) / episodes,
+        "crashes": total.crashes,
+        "crashes_per_km": total.per_km(total.crashes),
+        "lane_violations": total.lane_violations,
+        "lane_violations_per_km": total.per_km(total.lane_violations),
+        "km": total.km,
+        "reward_pct": float(np.mean(rewards)),
+        "reward_pct_std": float(np.std(rewards)),
+    }
+    return DriveResult(metrics, driven, frames)

@@ -1,0 +1,245 @@
+"""The paper's claims, each checked against this store's runs: supported, not supported, or
+not measured, with the numbers that decide it. Nothing here is typed in: every figure comes
+from a run, and a claim whose runs are missing says so."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mlflow.tracking import MlflowClient
+
+from gfpas.report.runs import finished_runs, newest_by, tag
+from gfpas.report.tables import (
+    SETTINGS,
+    _settings_runs,
+    bc_evaluations,
+    crashes_per_episode,
+    four_case_runs,
+)
+
+# The bars this project set itself (issue "The study learns"), not the paper's figures.
+BC_CRASH_FREE_PCT = 90.0
+BC_REWARD_PCT = 90.0
+BC_MIN_EPISODES = 50
+ADAPT_GAIN_POINTS = 10.0
+DEMO_CRASH_RATIO = 1 / 3
+LOWER_LOSS = "the searched networks have lower test (target) loss than Bojarski's"
+LAPLACE = "Laplace noise is less noisy and reaches slightly higher reward than Gaussian"
+
+
+@dataclass
+class Claim:
+    source: str  # where the paper makes it
+    statement: str
+    verdict: str  # "supported", "not supported", "not measured"
+    evidence: str
+
+    def markdown(self) -> str:
+        return f"- **{self.source}: {self.statement}** — *{self.verdict}*. {self.evidence}"
+
+
+def _verdict(ok: bool | None) -> str:
+    return "not measured" if ok is None else "supported" if ok else "not supported"
+
+
+def bc_drives(client: MlflowClient, preset: str) -> Claim:
+    driven = bc_evaluations(client, preset)
+    source = {m: r.data.metrics for (m, d), r in driven.items() if d == "source"}
+    parts, ok = [], None
+    for model, m in sorted(source.items()):
+        episodes = m.get("evaluate/episodes", 0)
+        passed = (
+            episodes >= BC_MIN_EPISODES
+            and m.get("evaluate/crash_free_pct", 0) >= BC_CRASH_FREE_PCT
+            and m.get("evaluate/reward_pct", 0) >= BC_REWARD_PCT
+        )
+        ok = passed if ok is None else ok and passed
+        parts.append(
+            f"{model}: {m.get('evaluate/crash_free_pct', float('nan')):.0f} % crash-free, "
+            f"{m.get('evaluate/reward_pct', float('nan')):.1f} % reward over {episodes:.0f} "
+            "source episodes"
+        )
+    return Claim(
+        "Sec. 4.1 / Table 2",
+        f"behavioural cloning yields policies that drive (our bar: ≥ {BC_CRASH_FREE_PCT:.0f} % "
+        f"crash-free and ≥ {BC_REWARD_PCT:.0f} % reward over ≥ {BC_MIN_EPISODES} source "
+        "episodes, each model)",
+        _verdict(ok),
+        "; ".join(parts) or "no task=evaluate runs of the BC policies in this store.",
+    )
+
+
+def searched_nets_lower_loss(client: MlflowClient, preset: str) -> Claim:
+    runs = newest_by(finished_runs(client, "bc", preset), lambda r: tag(r, "model"))
+    test = {m: r.data.metrics.get("bc/test_total_mse") for m, r in runs.items()}
+    if test.get("bojarski") is None or not any(test.get(m) for m in ("small", "large")):
+        return Claim("Table 2", LOWER_LOSS, "not measured", "the BC runs are missing.")
+    others = {m: v for m, v in test.items() if m in ("small", "large") and v is not None}
+    ok = all(v < test["bojarski"] for v in others.values())
+    figures = ", ".join(f"{m} {v:.4f}" for m, v in sorted(others.items()))
+    return Claim(
+        "Table 2",
+        LOWER_LOSS,
+        _verdict(ok),
+        f"test total MSE: bojarski {test['bojarski']:.4f}, {figures}.",
+    )
+
+
+def _four_case_metrics(client: MlflowClient, preset: str) -> dict:
+    return {key: run.data.metrics for key, run in four_case_runs(client, preset).items()}
+
+
+def demo_adapts(client: MlflowClient, preset: str) -> Claim:
+    runs = _four_case_metrics(client, preset)
+    demo = {model: m for (model, init), m in runs.items() if init == "demo"}
+    parts, ok = [], None
+    for model, m in sorted(demo.items()):
+        start = m.get("adapt/initial_centre_reward_pct")
+        end = m.get("adapt/final_centre_reward_pct")
+        if start is None or end is None:
+            continue
+        converged = m.get("adapt/converged") == 1.0
+        passed = converged and end - start >= ADAPT_GAIN_POINTS
+        ok = passed if ok is None else ok and passed
+        parts.append(
+            f"{model}: centre target reward {start:.1f} → {end:.1f} % "
+            f"({end - start:+.1f} points), {'converged' if converged else 'not converged'} "
+            f"after {m.get('adapt/centre_iterations', 0) - 1:.0f} iterations"
+        )
+    return Claim(
+        "Sec. 4.3 / Table 3",
+        "a demonstration-initialised policy adapts to the target domain and converges (our "
+        f"bar: the centre's target reward rises ≥ {ADAPT_GAIN_POINTS:.0f} points and reaches "
+        "the convergence level)",
+        _verdict(ok),
+        "; ".join(parts) or "no four-case runs with demonstrations in this store.",
+    )
+
+
+def demo_crashes_less(client: MlflowClient, preset: str) -> Claim:
+    runs = _four_case_metrics(client, preset)
+    parts, ok = [], None
+    for model in sorted({model for model, _ in runs}):
+        with_demo = crashes_per_episode(runs.get((model, "demo"), {}))
+        without = crashes_per_episode(runs.get((model, "random"), {}))
+        if with_demo is None or not without:
+            continue
+        ratio = with_demo / without
+        passed = ratio <= DEMO_CRASH_RATIO
+        ok = passed if ok is None else ok and passed
+        parts.append(
+            f"{model}: {with_demo:.3f} crashes/episode with demonstrations, {without:.3f} "
+            f"without (ratio {ratio:.2f})"
+        )
+    return Claim(
+        "Table 3",
+        "starting from demonstrations crashes far less on the way (our bar: crashes per "
+        f"episode with demonstrations ≤ {DEMO_CRASH_RATIO:.2f} of those without, both models; "
+        "the paper's ratios of crash counts are 0.09 and 0.12)",
+        _verdict(ok),
+        "; ".join(parts) or "the four-case runs are missing.",
+    )
+
+
+def adapted_drives_better(client: MlflowClient, preset: str) -> tuple[Claim, Claim]:
+    runs = _settings_runs(client, preset)
+    closed, mse = [], []
+    closed_ok = mse_ok = None
+    for (model, setting), run in sorted(runs.items()):
+        if setting not in SETTINGS:
+            continue
+        m = run.data.metrics
+        before, after = (
+            m.get("adapt/initial_target_reward_pct"),
+            m.get("adapt/final_target_reward_pct"),
+        )
+        if before is not None and after is not None:
+            closed_ok = (after >= before) if closed_ok is None else closed_ok and after >= before
+            closed.append(f"{model} {setting}: {before:.1f} → {after:.1f} %")
+        l0, l1 = m.get("adapt/initial_test_total_mse"), m.get("adapt/final_test_total_mse")
+        if l0 is not None and l1 is not None:
+            mse_ok = (l1 < l0) if mse_ok is None else mse_ok and l1 < l0
+            mse.append(f"{model} {setting}: {l0:.4f} → {l1:.4f}")
+    return (
+        Claim(
+            "Table 4 (closed loop)",
+            "the adapted policies drive the target at least as well as behavioural cloning",
+            _verdict(closed_ok),
+            "target reward % on seeded test episodes: " + ("; ".join(closed) or "no runs."),
+        ),
+        Claim(
+            "Table 4",
+            "adaptation lowers the target-domain test loss (the paper: from 0.19-0.21 to "
+            "1e-5 to 1e-4)",
+            _verdict(mse_ok),
+            "target test total MSE, BC → adapted: "
+            + ("; ".join(mse) or "no runs.")
+            + " The driving reward does not pull toward the demonstrator's labels, so a "
+            "policy can drive better and imitate worse.",
+        ),
+    )
+
+
+def adapted_brakes(client: MlflowClient, preset: str) -> Claim:
+    runs = _settings_runs(client, preset)
+    parts, ok = [], None
+    for (model, setting), run in sorted(runs.items()):
+        m = run.data.metrics
+        before, after = m.get("adapt/initial_scene_brake"), m.get("adapt/final_scene_brake")
+        if before is None or after is None:
+            continue
+        ok = (after > before) if ok is None else ok and after > before
+        parts.append(f"{model} {setting}: brake {before:.3f} → {after:.3f}")
+    return Claim(
+        "Table 5",
+        "after adaptation the policy brakes where braking is right (the paper: brake 0.18-0.19 "
+        "→ 0.57-0.96)",
+        _verdict(ok),
+        "; ".join(parts) or "no reward-setting runs.",
+    )
+
+
+def laplace_less_noisy(client: MlflowClient, preset: str) -> Claim:
+    from gfpas.report.figures import noise_ablation_runs
+
+    best: dict[str, list[float]] = {}
+    for run in noise_ablation_runs(client, preset).values():
+        value = run.data.metrics.get("search/final_best_reward")
+        if value is not None:
+            best.setdefault(tag(run, "noise"), []).append(value)
+    if not {"laplace", "gaussian"} <= set(best):
+        return Claim("Fig. 3b", LAPLACE, "not measured", "the ablation runs are missing.")
+    mean = {k: sum(v) / len(v) for k, v in best.items()}
+    return Claim(
+        "Fig. 3b",
+        LAPLACE,
+        _verdict(mean["laplace"] > mean["gaussian"]),
+        f"mean best search reward over the ablation's runs: laplace {mean['laplace']:.4f} "
+        f"({len(best['laplace'])} runs), gaussian {mean['gaussian']:.4f} "
+        f"({len(best['gaussian'])} runs); one seed each, so not a test of noisiness.",
+    )
+
+
+def all_claims(client: MlflowClient, preset: str) -> list[Claim]:
+    return [
+        bc_drives(client, preset),
+        searched_nets_lower_loss(client, preset),
+        demo_adapts(client, preset),
+        demo_crashes_less(client, preset),
+        *adapted_drives_better(client, preset),
+        adapted_brakes(client, preset),
+        laplace_less_noisy(client, preset),
+    ]
+
+
+def markdown(claims: list[Claim], preset: str) -> str:
+    lines = [
+        f"## The paper's claims at preset `{preset}`",
+        "",
+        "Each verdict is computed from the runs in the tables below; the bars are this "
+        "project's (highway-env is not GTA V, so the paper's figures are not targets).",
+        "",
+        *(claim.markdown() for claim in claims),
+        "",
+    ]
+    return "\n".join(lines)

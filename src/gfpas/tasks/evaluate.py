@@ -1,0 +1,161 @@
+"""task=evaluate: drive a trained policy closed-loop in `domain` for N seeded episodes.
+
+The policy is a BehaviouralCloning checkpoint: by default the behavioural cloning of `model`
+that `task.bc` describes (trained first if it has not finished), or any checkpoint given as
+`task.checkpoint` (a BC `last.ckpt`, an adapted `policy.ckpt`). Reward %, crash-free %,
+crashes/km and lane violations/km go to MLflow, and the first `task.gif_episodes` episodes,
+as the policy saw them, go to the run as GIFs under `episodes/`.
+
+    python -m gfpas task=evaluate model=bojarski domain=target task.episodes=50
+    python -m gfpas task=evaluate domain=target task.checkpoint=state/adapt/<hash>/policy.ckpt
+
+Episode seeds are those bc's closed-loop check drives (the "test" stream from 2,000,000), so
+numbers are comparable across policies, and with `bc/eval_*`.
+"""
+
+from __future__ import annotations
+
+import logging
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mlflow
+import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import MISSING, DictConfig, OmegaConf
+from PIL import Image
+
+from gfpas.models.arch import ArchSpec
+from gfpas.models.cloning import BehaviouralCloning
+from gfpas.models.closed_loop import drive_policy
+from gfpas.tasks import bc
+from gfpas.tracking.metrics import log_metrics
+from gfpas.tracking.run import tracked_run
+
+log = logging.getLogger(__name__)
+
+# Where the MLflow run keeps the recorded episodes.
+GIF_ARTIFACT_DIR = "episodes"
+# GIF frame delays are in hundredths of a second.
+MAX_GIF_FPS = 50
+
+
+@dataclass
+class EvaluateTaskConfig:
+    name: str = "evaluate"
+    # The behavioural cloning whose checkpoint is evaluated when `checkpoint` is null.
+    bc: bc.BcTaskConfig = MISSING
+    # A BehaviouralCloning Lightning checkpoint; relative paths are looked up from the working
+    # directory, then from paths.root_dir. Null: bc's checkpoint of `model`.
+    checkpoint: str | None = None
+    episodes: int = "${preset.evaluate_episodes}"  # type: ignore[assignment]
+    # How many of the episodes (the first ones) to record as GIFs; 0 records none.
+    gif_episodes: int = 1
+    gif_fps: int = 5
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise ValueError(f"task.episodes={self.episodes!r} is not allowed: must be >= 1")
+        if not 0 <= self.gif_episodes <= self.episodes:
+            raise ValueError(
+                f"task.gif_episodes={self.gif_episodes!r} is not allowed: must be >= 0 and <= "
+                f"task.episodes ({self.episodes})"
+            )
+        if not 1 <= self.gif_fps <= MAX_GIF_FPS:
+            raise ValueError(
+                f"task.gif_fps={self.gif_fps!r} is not allowed: must be in [1, {MAX_GIF_FPS}]"
+            )
+
+
+def write_gif(frames: list[np.ndarray], path: Path, fps: int) -> Path:
+    """One GIF frame per observation, upscaled 2x (nearest neighbour) to be watchable."""
+    images = [Image.fromarray(frame.repeat(2, axis=0).repeat(2, axis=1)) for frame in frames]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=1000 // fps, loop=0)
+    return path
+
+
+def resolve_checkpoint(cfg: DictConfig) -> Path:
+    """`task.checkpoint`, or bc's final checkpoint of `model` (trained first if missing)."""
+    given = cfg.task.checkpoint
+    if given is None:
+        return bc.ensure_trained(bc.as_bc_config(cfg))
+    path = Path(given).expanduser()
+    candidates = [path] if path.is_absolute() else [path, Path(cfg.paths.root_dir) / path]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate.resolve()
+    raise FileNotFoundError(
+        f"task.checkpoint={given!r}: no checkpoint file at "
+        + " or ".join(str(c.resolve()) for c in candidates)
+    )
+
+
+def output_dir(cfg: DictConfig) -> Path:
+    """Hydra's output dir of this run; outside Hydra's app, a fresh one under paths.root_dir."""
+    if HydraConfig.initialized():
+        return Path(HydraConfig.get().runtime.output_dir)
+    base = Path(cfg.paths.root_dir) / "outputs" / "evaluate"
+    base.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(dir=base))
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    task = cfg.task
+    checkpoint = resolve_checkpoint(cfg)
+    model = BehaviouralCloning.load_from_checkpoint(
+        checkpoint, map_location="cpu", weights_only=True
+    )
+    configured = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
+    if model.spec.to_dict() != configured.to_dict():
+        log.warning(
+            "the checkpoint's architecture is not model=%s's: the gfpas.model tag names the "
+            "config's model, the policy driven is the checkpoint's",
+            cfg.model.name,
+        )
+    domain = OmegaConf.to_container(cfg.domain, resolve=True, enum_to_str=True)
+    tags = {
+        "gfpas.model": cfg.model.name,
+        "gfpas.domain": cfg.domain.name,
+        "gfpas.policy": str(checkpoint),
+        # bc: the BC training of `model` (Table 2's driving columns); checkpoint: a given file.
+        "gfpas.policy_source": "bc" if task.checkpoint is None else "checkpoint",
+    }
+    with tracked_run(
+        cfg, run_name=f"evaluate-{cfg.model.name}-{cfg.domain.name}", tags=tags
+    ) as run_id:
+        result = drive_policy(model, domain, task.episodes, cfg.seed, record=task.gif_episodes)
+        metrics = {f"evaluate/{k}": v for k, v in result.metrics.items()}
+        log_metrics(metrics)
+        gifs = []
+        if result.frames:
+            out = output_dir(cfg)
+            for k, frames in enumerate(result.frames):
+                gif = write_gif(frames, out / f"episode-{k:03d}.gif", task.gif_fps)
+                if run_id is not None:
+                    mlflow.log_artifact(str(gif), GIF_ARTIFACT_DIR)
+                gifs.append(str(gif))
+    log.info(
+        "evaluate model=%s (%s) in %s: %.1f%% of %d episodes crash-free, %.2f crashes/km, "
+        "%.2f lane violations/km over %.2f km, reward %.1f%% ± %.1f%s",
+        cfg.model.name,
+        checkpoint,
+        cfg.domain.name,
+        result.metrics["crash_free_pct"],
+        task.episodes,
+        result.metrics["crashes_per_km"],
+        result.metrics["lane_violations_per_km"],
+        result.metrics["km"],
+        result.metrics["reward_pct"],
+        result.metrics["reward_pct_std"],
+        f"; GIF {gifs[0]}" if gifs else "",
+    )
+    return {
+        "run_id": run_id,
+        **metrics,
+        "checkpoint": str(checkpoint),
+        "gif": gifs[0] if gifs else None,
+        "gifs": gifs,
+    }
