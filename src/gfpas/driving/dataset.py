@@ -19,6 +19,7 @@ import hashlib
 import json
 import os
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -78,6 +79,20 @@ class ShardWriter:
 
     def __len__(self) -> int:
         return len(self.columns["frames"])
+
+    def recorder(self, episode: int, label: Callable[[np.ndarray], np.ndarray]):
+        """An `on_step` for `run_episode` that adds every step of `episode`: the observation
+        the action was chosen from, labelled `label(action)`, and the state before the step."""
+        step = 0
+
+        def record(observation: np.ndarray, action: np.ndarray, info: dict) -> None:
+            nonlocal step
+            pre = info["pre"]
+            self.add(observation, label(action), episode, step, info["road"],
+                     info["condition"], pre["lateral_offset"], pre["speed"])  # fmt: skip
+            step += 1
+
+        return record
 
     def arrays(self) -> dict[str, np.ndarray]:
         dtypes = {

@@ -61,23 +61,7 @@ def relabelled_shard(
     writer, counters, crashed = ShardWriter(), SafetyCounters(), 0
     labelled = ExpertLabels(policy)
     for number, seed in enumerate(seeds):
-        episode = episode_offset + number
-        step = [0]
-
-        def record_step(observation, action, info, episode=episode, step=step):
-            pre = info["pre"]
-            writer.add(
-                observation,
-                labelled.label,
-                episode,
-                step[0],
-                info["road"],
-                info["condition"],
-                pre["lateral_offset"],
-                pre["speed"],
-            )
-            step[0] += 1
-
+        record_step = writer.recorder(episode_offset + number, lambda action: labelled.label)
         result = run_episode(env, seed, labelled, on_step=record_step)
         counters.add(result.counters)
         crashed += int(result.crashed)

@@ -23,6 +23,7 @@ BC_REWARD_PCT = 90.0
 BC_MIN_EPISODES = 50
 ADAPT_GAIN_POINTS = 10.0
 DEMO_CRASH_RATIO = 1 / 3
+SCENE_BRAKE = 0.5
 LOWER_LOSS = "the searched networks have lower test (target) loss than Bojarski's"
 LAPLACE = "Laplace noise is less noisy and reaches slightly higher reward than Gaussian"
 
@@ -188,12 +189,13 @@ def adapted_brakes(client: MlflowClient, preset: str) -> Claim:
         before, after = m.get("adapt/initial_scene_brake"), m.get("adapt/final_scene_brake")
         if before is None or after is None:
             continue
-        ok = (after > before) if ok is None else ok and after > before
+        passed = after >= SCENE_BRAKE
+        ok = passed if ok is None else ok and passed
         parts.append(f"{model} {setting}: brake {before:.3f} → {after:.3f}")
     return Claim(
         "Table 5",
-        "after adaptation the policy brakes where braking is right (the paper: brake 0.18-0.19 "
-        "→ 0.57-0.96)",
+        "after adaptation the policy brakes where braking is right (our bar: brake ≥ "
+        f"{SCENE_BRAKE} on the stalled-car scene; the paper: 0.18-0.19 → 0.57-0.96)",
         _verdict(ok),
         "; ".join(parts) or "no reward-setting runs.",
     )

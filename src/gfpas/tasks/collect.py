@@ -119,23 +119,10 @@ def collect_shard(job: dict[str, Any]) -> dict[str, Any]:
     crashed = 0
     noise = ActionNoiseConfig(**job["noise"]) if job["noise"] else None
     for episode, seed in zip(job["episodes"], job["seeds"], strict=True):
-        step = [0]
         policy = NoisyExpert(noise, seed) if noise else expert_policy
-
-        def record(observation, action, info, episode=episode, step=step, policy=policy):
-            pre = info["pre"]
-            writer.add(
-                observation,
-                policy.label if noise else action,  # the expert's clean action
-                episode,
-                step[0],
-                info["road"],
-                info["condition"],
-                pre["lateral_offset"],
-                pre["speed"],
-            )
-            step[0] += 1
-
+        # With noise the car executed the noisy action; the label is the expert's clean one.
+        label = (lambda action, policy=policy: policy.label) if noise else (lambda action: action)
+        record = writer.recorder(episode, label)
         result = run_episode(env, seed, policy, on_step=record)
         counters.add(result.counters)
         crashed += int(result.crashed)
