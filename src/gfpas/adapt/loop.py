@@ -112,7 +112,7 @@ def adapt(
         )
         if done:
             state = state.replace(wall_time_s=state.wall_time_s + time.perf_counter() - started)
-            _log_centre(state, lifetime, centre_reward)
+            _log_centre(lifetime, centre_reward, step=state.iteration)
             _log_counters(lifetime, state.wall_time_s, step=state.iteration)
             state = state.replace(extra={"lifetime": lifetime.to_json(), "finished": True})
             checkpointer.save(state)
@@ -132,12 +132,8 @@ def adapt(
         for member in episodes:
             lifetime.add(member)
         state = state.replace(wall_time_s=state.wall_time_s + time.perf_counter() - started)
-        _log_centre(state, lifetime, centre_reward, step=info.iteration)
-        _log_iteration(state, info, lifetime, values, first, plan.convergence.window)
-        log_metrics(
-            {"adapt/centre_step_rms": float(np.sqrt(np.mean((state.theta - previous) ** 2)))},
-            step=info.iteration,
-        )
+        _log_centre(lifetime, centre_reward, step=info.iteration)
+        _log_iteration(state, info, lifetime, values, first, plan.convergence.window, previous)
         state = state.replace(extra={"lifetime": lifetime.to_json()})
         checkpointer.save(state)
         progress.update(
@@ -148,14 +144,14 @@ def adapt(
         )
 
 
-def _log_centre(state: ESState, lifetime: Lifetime, reward: float, step: int | None = None):
+def _log_centre(lifetime: Lifetime, reward: float, step: int) -> None:
     # The centre of iteration k is the iterate before update k (iteration 0: the start).
     log_metrics(
         {
             "adapt/centre_reward_pct": reward,
             "adapt/centre_crashes": lifetime.centre_counters.crashes,
         },
-        step=state.iteration if step is None else step,
+        step=step,
     )
 
 
@@ -176,7 +172,9 @@ def _log_counters(lifetime: Lifetime, wall_time_s: float, step: int) -> None:
     )
 
 
-def _log_iteration(state, info, lifetime: Lifetime, values, first: int, window: int) -> None:
+def _log_iteration(
+    state, info, lifetime: Lifetime, values, first: int, window: int, previous: np.ndarray
+) -> None:
     # Logged before the checkpoint: a kill in between re-logs these steps, with equal values.
     log_metrics(
         {
@@ -184,6 +182,7 @@ def _log_iteration(state, info, lifetime: Lifetime, values, first: int, window: 
             "adapt/reward_pct": float(values.mean()),
             "adapt/best_member_reward_pct": float(values.max()),
             "adapt/averaged_reward_pct": averaged_reward(lifetime.episode_rewards, window),
+            "adapt/centre_step_rms": float(np.sqrt(np.mean((state.theta - previous) ** 2))),
         },
         step=info.iteration,
     )
