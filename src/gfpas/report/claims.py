@@ -25,7 +25,10 @@ ADAPT_GAIN_POINTS = 10.0
 DEMO_CRASH_RATIO = 1 / 3
 SCENE_BRAKE = 0.5
 LOWER_LOSS = "the searched networks have lower test (target) loss than Bojarski's"
-LAPLACE = "Laplace noise is less noisy and reaches slightly higher reward than Gaussian"
+LAPLACE = (
+    "Laplace noise reaches slightly higher reward than Gaussian (the paper also says it is less "
+    "noisy; one run per setting cannot test that)"
+)
 
 
 @dataclass
@@ -218,7 +221,7 @@ def laplace_less_noisy(client: MlflowClient, preset: str) -> Claim:
         _verdict(mean["laplace"] > mean["gaussian"]),
         f"mean best search reward over the ablation's runs: laplace {mean['laplace']:.4f} "
         f"({len(best['laplace'])} runs), gaussian {mean['gaussian']:.4f} "
-        f"({len(best['gaussian'])} runs); one seed each, so not a test of noisiness.",
+        f"({len(best['gaussian'])} runs), one seed each.",
     )
 
 
