@@ -235,7 +235,7 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
     # The adapted policy is a checkpoint that loads like a BC one (task=evaluate drives it).
     adapted = BehaviouralCloning.load_from_checkpoint(result["policy"], weights_only=True)
     assert sum(p.numel() for p in adapted.parameters()) == metrics["adapt/params"]
-    history = store.get_metric_history(run.info.run_id, "adapt/episode_reward_pct")
+    history = store.get_metric_history(run.info.run_id, "adapt_episode/reward_pct")
     assert [m.value for m in sorted(history, key=lambda m: m.step)] == pytest.approx(
         life["episode_rewards"]
     )

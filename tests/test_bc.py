@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -9,6 +10,9 @@ import sys
 import time
 from pathlib import Path
 
+import mlflow
+import mlflow.models
+import numpy as np
 import pytest
 import torch
 
@@ -48,6 +52,26 @@ def test_training_lowers_the_loss_and_logs_everything(make_cfg, store, tmp_path)
     # The demonstrations it needed were collected on the way, under its tag's name.
     assert (tmp_path / "data" / "demos" / run.data.tags["gfpas.dataset"] / "manifest.json").exists()
     assert Path(result["checkpoint"]).exists()
+    # ... and are the run's MLflow dataset inputs, one per split, digest = the dataset hash.
+    dataset_hash = run.data.tags["gfpas.dataset"]
+    inputs = {
+        next(t.value for t in i.tags if t.key == "mlflow.data.context"): i.dataset
+        for i in run.inputs.dataset_inputs
+    }
+    assert sorted(inputs) == ["test", "train", "val"]
+    for split, dataset in inputs.items():
+        assert dataset.name == f"demos-{dataset_hash}-{split}" and dataset.digest == dataset_hash
+        assert json.loads(dataset.source)["uri"] == str(tmp_path / "data" / "demos" / dataset_hash)
+    # The trained policy is the run's MLflow model, with the frame-to-controls signature.
+    mlflow.set_tracking_uri(store.tracking_uri)
+    model_info = mlflow.models.get_model_info(f"runs:/{run.info.run_id}/policy")
+    (frames,) = model_info.signature.inputs.inputs
+    assert frames.type == np.dtype(np.uint8) and frames.shape == (-1, 66, 200, 3)
+    assert [c["name"] for c in model_info.signature.outputs.to_dict()] == [
+        "steering",
+        "throttle",
+        "brake",
+    ]
 
 
 def test_checkpoints_load_with_weights_only(make_cfg):

@@ -94,7 +94,9 @@ def test_a_killed_collection_resumes_to_the_same_dataset(tmp_path, make_cfg):
     process.wait()
     done_before = len(shard_records(root))
     assert 0 < done_before < 8  # 6 train + 1 val + 1 test shards
-    (root / "train" / ".shard-00007.tmp-99999").mkdir()  # what a kill mid-write leaves
+    # What a kill mid-write leaves: atomic_directory's temp directory, or an older version's.
+    (root / "train" / ".shard-00007.k3x9q_7a.tmp").mkdir()
+    (root / "train" / ".shard-00007.tmp-99999").mkdir()
     subprocess.run(command, cwd=tmp_path, env=env, check=True, capture_output=True)
     assert not list(root.glob("*/.shard-*"))
     resumed = shard_records(root)

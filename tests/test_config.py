@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 import yaml
 from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, ValidationError
 
 import gfpas.app
@@ -98,6 +102,71 @@ def test_out_of_range_values_fail_before_any_work(make_cfg, override, message):
     cfg = make_cfg(override)
     with pytest.raises(ValueError, match=message):
         schema.validate(cfg)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        # The search's own nodes: task.controller / task.child (issue 12 said search.*).
+        (["task=search", "task.controller.hidden=0"], "task.controller.hidden=0 is not allowed"),
+        (["task=search", "task.controller.init_scale=0"], "task.controller.init_scale=0.0 is"),
+        (["task=search", "task.child.epochs=0"], "task.child.epochs=0 is not allowed"),
+        (["task=search", "task.child.lr=0"], "task.child.lr=0.0 is not allowed"),
+        # A config nested in another task's is named where it sits, not where it usually does.
+        (["task=search", "task.data.workers=0"], "task.data.workers=0 is not allowed"),
+        (["task=bc", "task.data.train_episodes=-1"], "task.data.train_episodes=-1 is not"),
+        (["task=adapt", "task.bc.epochs=0"], "task.bc.epochs=0 is not allowed"),
+        (["task=adapt", "task.bc.dagger.rounds=-1"], "task.bc.dagger.rounds=-1 is not"),
+        (["task=collect", "task.source.episode_s=0"], "task.source.episode_s=0.0 is not"),
+        (
+            ["task=evaluate", "task.bc.data.noise.correlation=1.0"],
+            r"task.bc.data.noise.correlation=1.0 is not allowed",
+        ),
+        # Where a config sits where its checks expect it, the message is unchanged.
+        (["task=bc", "task.dagger.episodes=0"], "task.dagger.episodes=0 is not allowed"),
+        (["domain.episode_s=0"], "domain.episode_s=0.0 is not allowed"),
+        (["search_space.conv.filters=[0]"], "search_space.conv.filters=.0. is not allowed"),
+    ],
+)
+def test_a_bad_value_names_the_key_it_was_given_at(make_cfg, overrides, message):
+    cfg = make_cfg(*overrides)
+    with pytest.raises(ValueError, match=message) as error:
+        schema.validate(cfg)
+    # The key named exists in the composed config: the user can paste it back as an override.
+    key = str(error.value).split("=", 1)[0]
+    assert OmegaConf.select(cfg, key, throw_on_missing=False) is not None
+
+
+def test_the_cli_names_the_key_of_a_bad_value(run_cli):
+    result = run_cli("task=search", "task.child.epochs=0", check=False)
+    assert result.returncode != 0
+    assert "task.child.epochs=0 is not allowed: must be >= 1" in result.stderr
+
+
+# What `python -m gfpas` loads on every start, whatever the task: each costs seconds to import
+# (torch and Lightning most), so only the task that needs one may load it.
+HEAVY_MODULES = ("torch", "lightning", "mlflow", "highway_env")
+
+
+def _loaded_heavy_modules(code: str, cwd: Path) -> list[str]:
+    probe = f"{code}\nprint(*sorted(m for m in {HEAVY_MODULES!r} if m in sys.modules))"
+    env = {**os.environ, "GFPAS_ROOT": str(cwd)}
+    result = subprocess.run(
+        [sys.executable, "-c", probe], cwd=cwd, env=env, capture_output=True, text=True
+    )
+    assert result.returncode == 0, result.stderr
+    return result.stdout.splitlines()[-1].split()
+
+
+# gfpas.tracking.sweep: Hydra builds its callback (conf/config.yaml) on every start.
+@pytest.mark.parametrize("module", ["gfpas.schema", "gfpas.app", "gfpas.tracking.sweep"])
+def test_the_start_up_path_loads_no_heavy_library(module, tmp_path):
+    assert _loaded_heavy_modules(f"import sys, {module}", tmp_path) == []
+
+
+def test_task_describe_runs_without_the_heavy_libraries(tmp_path):
+    run = "sys.argv = ['gfpas', 'task=describe', 'model=large']\nmain()"
+    assert _loaded_heavy_modules(f"import sys\nfrom gfpas.app import main\n{run}", tmp_path) == []
 
 
 def test_multirun_flag_may_stand_anywhere():

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import mlflow
+import mlflow.pytorch
 import numpy as np
 import pytest
 from omegaconf import OmegaConf
@@ -45,7 +47,7 @@ def test_evaluates_bc_checkpoint_logs_consistent_metrics_and_a_gif(make_cfg, sto
     metrics = run.data.metrics
     assert {f"evaluate/{name}" for name in NAMES} <= metrics.keys()
     assert run.data.tags["gfpas.model"] == "tiny" and run.data.tags["gfpas.domain"] == "target"
-    checkpoint = Path(result["checkpoint"])
+    checkpoint = Path(result["policy"])
     assert run.data.tags["gfpas.policy"] == str(checkpoint) and checkpoint.name == "last.ckpt"
 
     # The same seeds driven again, episode by episode: the totals follow from the episodes.
@@ -104,11 +106,31 @@ def test_evaluates_bc_checkpoint_logs_consistent_metrics_and_a_gif(make_cfg, sto
 
     # The same checkpoint named explicitly (relative to paths.root_dir): the same numbers.
     relative = checkpoint.relative_to(tmp_path)
-    named = run_task(make_cfg(*TINY, f"task.checkpoint={relative}", "task.gif_episodes=0"))
+    named = run_task(make_cfg(*TINY, f"task.policy={relative}", "task.gif_episodes=0"))
     for name in NAMES:
         assert named[f"evaluate/{name}"] == pytest.approx(again.metrics[name])
     assert named["gif"] is None and not store.list_artifacts(named["run_id"], "episodes")
     assert store.get_run(named["run_id"]).data.tags["gfpas.policy"] == str(checkpoint)
+
+    # The BC run logged the same policy to MLflow and registered it as tiny-bc: evaluated by
+    # run URI and by registry name, it drives the same episodes.
+    bc_run = store.search_runs(
+        [store.get_experiment_by_name("bc").experiment_id], "tags.`gfpas.model` = 'tiny'"
+    )[0]
+    (version,) = store.search_model_versions("name = 'tiny-bc'")
+    assert version.run_id == bc_run.info.run_id and version.tags["gfpas.preset"] == "smoke"
+    # Plain MLflow loads it (no gfpas loader): it drives the first episode exactly as before.
+    mlflow.set_tracking_uri(store.tracking_uri)
+    loaded = mlflow.pytorch.load_model(f"runs:/{bc_run.info.run_id}/policy")
+    (episode,) = drive_policy(loaded, domain, 1, cfg.seed).episodes
+    assert episode.reward_pct == pytest.approx(episodes[0].reward_pct)
+    assert episode.counters.steps == episodes[0].counters.steps
+    for uri in (f"runs:/{bc_run.info.run_id}/policy", f"models:/tiny-bc/{version.version}"):
+        logged = run_task(make_cfg(*TINY, f"task.policy={uri}", "task.gif_episodes=0"))
+        for name in NAMES:
+            assert logged[f"evaluate/{name}"] == pytest.approx(again.metrics[name])
+        tags = store.get_run(logged["run_id"]).data.tags
+        assert tags["gfpas.policy"] == uri and tags["gfpas.policy_source"] == "mlflow"
 
 
 @pytest.mark.parametrize(
@@ -129,9 +151,9 @@ def test_out_of_range_values_fail_before_any_work(make_cfg, override, message):
 def test_a_missing_checkpoint_fails_naming_its_path(make_cfg, store, tmp_path):
     missing = tmp_path / "nowhere" / "policy.ckpt"
     with pytest.raises(FileNotFoundError, match=f"no checkpoint file at {missing}"):
-        run_task(make_cfg(*TINY, f"task.checkpoint={missing}"))
+        run_task(make_cfg(*TINY, f"task.policy={missing}"))
     with pytest.raises(FileNotFoundError, match=str(tmp_path / "state" / "gone.ckpt")):
-        run_task(make_cfg(*TINY, "task.checkpoint=state/gone.ckpt"))
+        run_task(make_cfg(*TINY, "task.policy=state/gone.ckpt"))
     # It failed before any run started (and before any training).
     assert store.get_experiment_by_name("evaluate") is None
     assert not (tmp_path / "state").exists()

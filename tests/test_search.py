@@ -172,7 +172,8 @@ def test_penalised_children_are_recorded_not_trained(demos, tmp_path, monkeypatc
 def test_a_tiny_search_improves_on_its_first_iterate(make_cfg, store, tmp_path):
     result = run_task(make_cfg(*SEARCH, "task.child_trainings=10", "task.export_name=found"))
     run = store.get_run(result["run_id"])
-    rewards = [m.value for m in store.get_metric_history(run.info.run_id, "search/reward")]
+    history = store.get_metric_history(run.info.run_id, "search_iteration/reward")
+    rewards = [m.value for m in history]
     assert result["best_reward"] > rewards[0]
     assert result["child_trainings"] >= 10
     assert run.data.metrics["search/final_child_trainings"] == result["child_trainings"]

@@ -16,9 +16,9 @@ import yaml
 from gfpas.es import Checkpointer
 from gfpas.tasks import run_task
 from gfpas.tasks.es_bench import state_dir
-from gfpas.tracking.metrics import METRICS, log_metrics, markdown_table
+from gfpas.tracking.metrics import METRICS, STEP_AXES, log_metrics, markdown_table
 from gfpas.tracking.params import config_hash, flatten
-from gfpas.tracking.store import absolute_tracking_uri
+from gfpas.tracking.store import TASK_DESCRIPTIONS, absolute_tracking_uri
 from tests.conftest import REPO
 
 
@@ -51,6 +51,23 @@ def test_single_run_logs_params_metrics_config_and_commit(make_cfg, store, tmp_p
     assert logged["optimizer"]["noise"] == "gaussian"
     assert logged["paths"]["root_dir"] == str(tmp_path)
     assert str(run.info.artifact_uri).startswith((tmp_path / "mlartifacts").as_uri())
+    # The experiment opens on MLflow's runs table (not the GenAI landing page), described.
+    experiment = store.get_experiment(run.info.experiment_id)
+    assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"
+    assert experiment.tags["mlflow.note.content"] == TASK_DESCRIPTIONS["es_bench"]
+
+
+def test_a_study_describes_its_experiment_and_an_edit_in_the_ui_is_kept(make_cfg, store):
+    described = "Paper Table 9: a study made up for this test."
+    study = ["preset=smoke", "tracking.experiment=study"]
+    run_task(make_cfg(*study, f"tracking.description='{described}'"))
+    experiment = store.get_experiment_by_name("study")
+    assert experiment.tags["mlflow.note.content"] == described
+    assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"
+    # Without a description, a later run keeps the one the experiment has (say, typed in the UI).
+    store.set_experiment_tag(experiment.experiment_id, "mlflow.note.content", "edited by hand")
+    run_task(make_cfg(*study))
+    assert store.get_experiment_by_name("study").tags["mlflow.note.content"] == "edited by hand"
 
 
 def test_a_failing_run_ends_failed(make_cfg, store):
@@ -176,5 +193,15 @@ def test_unregistered_metric_names_are_refused():
 
 def test_metrics_doc_is_generated_from_the_registry():
     assert (REPO / "docs" / "metrics.md").read_text() == markdown_table()
-    namespaces = {"es", "es_bench", "collect", "expert_eval", "bc", "search", "adapt", "evaluate"}
-    assert {name.split("/")[0] for name in METRICS} <= namespaces
+    # Every metric's namespace has its one step axis, documented.
+    assert {name.split("/")[0] for name in METRICS} == set(STEP_AXES)
+    assert "## Step axes" in markdown_table()
+
+
+def test_a_step_shared_by_namespaces_with_different_axes_is_refused():
+    with pytest.raises(ValueError, match="one axis per call"):
+        log_metrics({"bc/train_total_mse": 1.0, "adapt/reward_pct": 2.0}, step=3)
+    with pytest.raises(ValueError, match="one axis per call"):
+        log_metrics({"evaluate/km": 1.0}, step=0)
+    # es/ and adapt/ both count optimizer iterations: one call may carry both.
+    log_metrics({"es/step_size": 0.1, "adapt/reward_pct": 2.0}, step=3)

@@ -12,6 +12,10 @@ evaluation:
   workers: 2
 tracking:
   experiment: adapt_settings
+  description: >-
+    Paper Tables 4-5: the large network from demonstrations adapted with reward on the source
+    (S), the target (T) or both (S+T), each tested on the target test split (MSE per control,
+    closed-loop reward) and on a scene where braking is right.
 
 hydra:
   sweeper:

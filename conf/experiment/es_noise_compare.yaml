@@ -7,6 +7,9 @@ defaults:
 
 tracking:
   experiment: es_noise_compare
+  description: >-
+    The gradient-free engine's noises (Laplace, Gaussian, Rademacher) and estimators (two-
+    sided SPSA, Salimans-style ES) on its bench objectives.
 
 hydra:
   sweeper:

@@ -13,6 +13,11 @@ evaluation:
   workers: 2
 tracking:
   experiment: four_case
+  description: >-
+    Paper Table 3 and Fig. 4: the four-case adaptation study. bojarski and large, each from a
+    random init and from demonstrations (behavioural cloning), adapted by the gradient-free
+    optimizer to the target domain; every crash and lane violation on the way is counted.
+    Compare adapt/centre_reward_pct against step (iteration) across the four runs.
 
 hydra:
   sweeper:

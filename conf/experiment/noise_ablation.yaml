@@ -16,6 +16,10 @@ optimizer:
   population: 2
 tracking:
   experiment: noise_ablation
+  description: >-
+    Paper Sec. 4.2 / Fig. 3b: the small-network architecture search with Laplace against
+    Gaussian perturbations, both estimators, two noise scales. The figure is an artifact of
+    the sweep's parent run.
 
 hydra:
   callbacks:

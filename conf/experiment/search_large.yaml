@@ -12,3 +12,6 @@ optimizer:
   population: 2
 tracking:
   experiment: search_large
+  description: >-
+    Paper Table 2 (searched large network): architecture search over Table 1's space with no
+    parameter budget.

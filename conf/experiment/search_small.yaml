@@ -15,3 +15,7 @@ optimizer:
   population: 2
 tracking:
   experiment: search_small
+  description: >-
+    Paper Table 2 (searched small network): architecture search under PilotNet's
+    252,241-parameter budget, the RNN controller trained by the gradient-free optimizer,
+    against random search at the same budget of child trainings.

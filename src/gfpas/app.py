@@ -12,14 +12,13 @@ from pathlib import Path
 from typing import Any
 
 import hydra
-import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas import schema
+from gfpas.output import configure_output
 from gfpas.tasks import run_task
-from gfpas.tracking.run import finished_run_of
 from gfpas.tracking.store import checkout_root, project_root
 
 log = logging.getLogger(__name__)
@@ -42,13 +41,25 @@ def share_cores_with_sibling_jobs() -> None:
     hydra_cfg = HydraConfig.get()
     n_jobs = hydra_cfg.launcher.get("n_jobs") if hydra_cfg.mode == RunMode.MULTIRUN else None
     if n_jobs and n_jobs > 1:
+        # Here, not at the top: torch takes seconds to import, and the app's other paths
+        # (`--help`, task=describe) never touch it.
+        import torch
+
         torch.set_num_threads(max(1, (os.cpu_count() or 1) // n_jobs))
+
+
+def _finished_run_of(cfg: DictConfig) -> str | None:
+    # MLflow (half a second to import) only for a run that asks to reuse one.
+    from gfpas.tracking.run import finished_run_of
+
+    return finished_run_of(cfg)
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> Any:
     schema.validate(cfg)
-    if cfg.reuse_finished and (done := finished_run_of(cfg)) is not None:
+    configure_output(cfg.verbose)
+    if cfg.reuse_finished and (done := _finished_run_of(cfg)) is not None:
         log.info("task=%s: reused run %s, which finished with this config", cfg.task.name, done)
         return {"run_id": done, "reused": True}
     share_cores_with_sibling_jobs()

@@ -2,7 +2,8 @@
 
 Each stage is a `python -m gfpas ...` command run with `reuse_finished=true`, so a stage (or a
 sweep job) that already FINISHED with the same config in the store is reused, not rerun, and a
-stage killed half-way resumes from its checkpoints. Prints what ran, what was reused, and the
+stage killed half-way resumes from its checkpoints. The report is always made anew: it reads
+whatever the store holds now. Prints what ran, what was reused, and the
 time each stage took.
 
     python -m gfpas.pipeline --preset smoke [override ...]
@@ -33,6 +34,8 @@ STAGES: list[tuple[str, list[str]]] = [
     ("adaptation reward settings, Tables 4-5", ["+experiment=adapt_settings", "-m"]),
     ("report", ["task=report"]),
 ]
+# Stages whose finished runs stand for a rerun with the same config; the report does not.
+NOT_REUSED = {"report"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,13 +45,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     started = time.perf_counter()
     for number, (what, stage) in enumerate(STAGES, 1):
+        reuse = "false" if what in NOT_REUSED else "true"
         command = [
             sys.executable,
             "-m",
             "gfpas",
             *stage,
             f"preset={args.preset}",
-            "reuse_finished=true",
+            f"reuse_finished={reuse}",
             *args.overrides,
         ]
         print(f"[{number}/{len(STAGES)}] {what}: {' '.join(command[2:])}", flush=True)

@@ -7,12 +7,15 @@ value of the wrong type fails at composition; range checks run in the dataclasse
 
 from __future__ import annotations
 
+import dataclasses
+import re
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from gfpas.driving.domains import DomainConfig
 from gfpas.es.config import OptimizerConfig
@@ -20,15 +23,7 @@ from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
 from gfpas.models.builder import parameter_count
 from gfpas.models.space import SearchSpace
 from gfpas.search.reward import RewardConfig
-from gfpas.tasks.adapt import AdaptTaskConfig
-from gfpas.tasks.bc import BcTaskConfig
-from gfpas.tasks.collect import CollectTaskConfig
-from gfpas.tasks.describe import DescribeTaskConfig
-from gfpas.tasks.es_bench import EsBenchTaskConfig
-from gfpas.tasks.evaluate import EvaluateTaskConfig
-from gfpas.tasks.expert_eval import ExpertEvalTaskConfig
-from gfpas.tasks.report import ReportTaskConfig
-from gfpas.tasks.search import SearchTaskConfig
+from gfpas.tasks.configs import TASK_CONFIGS
 
 
 class Backend(str, Enum):
@@ -55,6 +50,9 @@ class TrackingConfig:
     uri: str = "${oc.env:MLFLOW_TRACKING_URI,sqlite:///${paths.root_dir}/mlflow.db}"
     artifact_root: str = "${paths.root_dir}/mlartifacts"
     experiment: str = "${task.name}"
+    # The experiment's description in the UI (what the study is, which paper table it fills);
+    # empty: the task's default, set once.
+    description: str = ""
 
 
 @dataclass
@@ -139,19 +137,9 @@ class Config:
     # how `make reproduce-tables` reuses completed stages.
     reuse_finished: bool = False
     progress_every_s: float = 5.0
-
-
-TASK_SCHEMAS: dict[str, type] = {
-    "es_bench": EsBenchTaskConfig,
-    "collect": CollectTaskConfig,
-    "expert_eval": ExpertEvalTaskConfig,
-    "describe": DescribeTaskConfig,
-    "bc": BcTaskConfig,
-    "search": SearchTaskConfig,
-    "adapt": AdaptTaskConfig,
-    "evaluate": EvaluateTaskConfig,
-    "report": ReportTaskConfig,
-}
+    # Library output too: Lightning's per-batch bars and start-up lines, MLflow's download
+    # bars, warnings gfpas filters by default (see gfpas.output).
+    verbose: bool = False
 
 
 def register() -> None:
@@ -164,7 +152,7 @@ def register() -> None:
     cs.store(group="schema", name="model", node=ModelConfig)
     cs.store(group="schema", name="search_space", node=SearchSpace)
     cs.store(group="schema", name="reward", node=RewardConfig)
-    for name, schema in TASK_SCHEMAS.items():
+    for name, schema in TASK_CONFIGS.items():
         cs.store(group="schema", name=name, node=schema)
 
 
@@ -174,7 +162,15 @@ def validate(cfg: DictConfig) -> Config:
     The model must build on the paper's input (no collapsing feature map) and, if it names a
     search space, lie inside the selected one.
     """
-    typed = OmegaConf.to_object(cfg)
+    try:
+        typed = OmegaConf.to_object(cfg)
+    except ValueError as error:
+        if isinstance(error, OmegaConfBaseException):
+            raise  # OmegaConf's own errors name the full key already
+        message = _named_where_it_sits(cfg, str(error))
+        if message is None:
+            raise
+        raise ValueError(message) from error
     spec = typed.model.spec()
     parameter_count(spec)  # ArchitectureError, with the layer and shapes, before any work
     if typed.model.search_space is not None:
@@ -186,3 +182,41 @@ def validate(cfg: DictConfig) -> Config:
             )
         spec.validate(typed.search_space)
     return typed
+
+
+def _failing_node(node: DictConfig, path: str, message: str) -> tuple[DictConfig, str]:
+    """The deepest structured node under `node` (itself at `path`, and failing with `message`)
+    that fails with `message` when built alone, and its path."""
+    for key, child in node.items_ex(resolve=False):
+        if not (
+            isinstance(child, DictConfig) and dataclasses.is_dataclass(OmegaConf.get_type(child))
+        ):
+            continue
+        try:
+            OmegaConf.to_object(child)
+        except ValueError as error:
+            if str(error) == message:
+                return _failing_node(child, f"{path}.{key}" if path else str(key), message)
+    return node, path
+
+
+def _named_where_it_sits(cfg: DictConfig, message: str) -> str | None:
+    """`message`, a check's error, with its key moved to where the failing node sits; None if
+    it already names that place (or names no field of the node).
+
+    A dataclass's checks name their keys from where it usually sits: CollectTaskConfig says
+    `task.train_episodes`, but task=bc nests it as `task.data` and task=adapt as
+    `task.bc.data`, where `task.train_episodes` does not exist. The dataclass cannot know
+    where OmegaConf builds it, so the node is found here, after the fact.
+    """
+    node, path = _failing_node(cfg, "", message)
+    schema = OmegaConf.get_type(node)
+    key = re.match(r"([A-Za-z_][\w.]*)\.(\w+)=", message)
+    if key is None or key.group(1) == path or not dataclasses.is_dataclass(schema):
+        return None
+    names = {f.name for f in dataclasses.fields(schema)}
+    if key.group(2) not in names:
+        return None  # a key below a field of the node (search_space.conv.filters): as it is
+    # Every key of the node the message names (the failing one, and any it is compared with).
+    written = rf"(?<![\w.]){re.escape(key.group(1))}\.(?=(?:{'|'.join(names)})\b)"
+    return re.sub(written, f"{path}.", message)

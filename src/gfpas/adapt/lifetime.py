@@ -13,29 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from gfpas.adapt.config import ConvergenceConfig
 from gfpas.driving.rollout import Episode
 from gfpas.driving.safety import SafetyCounters
-
-
-@dataclass
-class ConvergenceConfig:
-    """Converged: the centre policy's mean reward % over its fixed episodes is at least
-    `level` − `tolerance` (the paper: 100 % of the reward). `window` is the number of recent
-    perturbed-policy episodes the logged `averaged_reward_pct` averages."""
-
-    level: float = 100.0
-    tolerance: float = 5.0
-    window: int = 20
-
-    def __post_init__(self) -> None:
-        if not 0 < self.level <= 100:
-            raise ValueError(f"task.convergence.level={self.level!r} is not allowed: in (0, 100]")
-        if self.tolerance < 0:
-            raise ValueError(
-                f"task.convergence.tolerance={self.tolerance!r} is not allowed: must be >= 0"
-            )
-        if self.window < 1:
-            raise ValueError(f"task.convergence.window={self.window!r} is not allowed: >= 1")
 
 
 def averaged_reward(episode_rewards: list[float], window: int) -> float:

@@ -188,4 +188,4 @@ def _log_iteration(
     )
     _log_counters(lifetime, state.wall_time_s, step=info.iteration)
     for index in range(first, len(lifetime.episode_rewards)):
-        log_metrics({"adapt/episode_reward_pct": lifetime.episode_rewards[index]}, step=index)
+        log_metrics({"adapt_episode/reward_pct": lifetime.episode_rewards[index]}, step=index)

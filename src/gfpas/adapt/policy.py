@@ -10,12 +10,12 @@ a threshold could in principle flip.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
 
 import numpy as np
 import torch
 from torch.func import functional_call, vmap
 
+from gfpas.adapt.config import Perturbation
 from gfpas.models.cloning import BehaviouralCloning
 
 _LOW = np.array([-1.0, 0.0, 0.0])
@@ -81,17 +81,6 @@ class PolicyFamily:
                 torch.from_numpy(np.ascontiguousarray(frames)),
             )
         return np.clip(out.numpy(), _LOW, _HIGH)
-
-
-class Perturbation(str, Enum):
-    """How the optimizer's coordinates map onto the policy's weights."""
-
-    # weights = θ0 + s ⊙ z, s the RMS of each weight's layer: z is in units of the layer's
-    # own scale, so one noise scale perturbs a 0.006-RMS and a 0.08-RMS layer alike
-    # (parameter-space noise, Plappert et al. 2018).
-    layer_relative = "layer_relative"
-    # weights = θ0 + z: the paper's raw Laplace(0, 0.07) on every weight.
-    absolute = "absolute"
 
 
 @dataclass(frozen=True)

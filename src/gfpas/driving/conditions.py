@@ -11,11 +11,15 @@ near the ego (tests/test_conditions.py measures it).
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-from gfpas.driving.camera import CameraSpec
+if TYPE_CHECKING:
+    # Only named in annotations: camera.py imports highway-env, and the domain schema, which
+    # imports this module for the condition names, must load without it.
+    from gfpas.driving.camera import CameraSpec
 
 SOURCE_CONDITIONS = (
     "sunny",
@@ -28,7 +32,7 @@ SOURCE_CONDITIONS = (
 TARGET_CONDITIONS = ("rain_night", "thunderstorm_night", "snow_day")
 CONDITIONS = SOURCE_CONDITIONS + TARGET_CONDITIONS
 
-Effect = Callable[[np.ndarray, np.random.Generator, CameraSpec], np.ndarray]
+Effect = Callable[[np.ndarray, np.random.Generator, "CameraSpec"], np.ndarray]
 
 
 def _tone(gain: float, contrast: float, saturation: float, tint=(1.0, 1.0, 1.0)) -> Effect:

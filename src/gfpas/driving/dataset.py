@@ -10,14 +10,15 @@ Layout of a dataset directory:
 
 A shard is written into a temporary directory and renamed into place when complete, so a
 killed collection never leaves a half-written shard looking complete; a shard whose files do
-not match the checksums in its shard.json is named in a CorruptShardError.
+not match the checksums in its shard.json is named in a CorruptShardError. Readers check the
+shards against the manifest's checksums before they use a dataset (once: `verified.json`
+records the check).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gfpas.atomic import atomic_directory, atomic_write_text
 from gfpas.driving.conditions import CONDITIONS
 from gfpas.driving.domains import ROADS
 
@@ -33,6 +35,7 @@ LABELS = ("steering", "throttle", "brake")
 ARRAYS = ("frames", "labels", "episode", "step", "road", "condition", "lateral_offset", "speed")
 SHARD_FILE = "shard.json"
 MANIFEST = "manifest.json"
+VERIFIED = "verified.json"
 
 
 class CorruptShardError(RuntimeError):
@@ -115,21 +118,14 @@ class ShardWriter:
         return out
 
     def write(self, final: Path, summary: dict) -> dict:
-        final = Path(final)
-        tmp = final.parent / f".{final.name}.tmp-{os.getpid()}"
-        if tmp.exists():
-            shutil.rmtree(tmp)
-        tmp.mkdir(parents=True)
-        checksums = {}
-        for name, array in self.arrays().items():
-            path = tmp / f"{name}.npy"
-            np.save(path, array)
-            checksums[path.name] = sha256(path)
-        record = {**summary, "frames": len(self), "checksums": checksums}
-        (tmp / SHARD_FILE).write_text(json.dumps(record, indent=1))
-        if final.exists():
-            shutil.rmtree(final)
-        os.replace(tmp, final)
+        with atomic_directory(final) as tmp:
+            checksums = {}
+            for name, array in self.arrays().items():
+                path = tmp / f"{name}.npy"
+                np.save(path, array)
+                checksums[path.name] = sha256(path)
+            record = {**summary, "frames": len(self), "checksums": checksums}
+            (tmp / SHARD_FILE).write_text(json.dumps(record, indent=1))
         return record
 
 
@@ -157,11 +153,56 @@ def verify_shard(path: Path) -> dict:
     return record
 
 
+def _file_stamp(path: Path) -> list[int] | None:
+    try:
+        stat = path.stat()
+    except FileNotFoundError:
+        return None
+    return [stat.st_size, stat.st_mtime_ns]
+
+
+def verify_dataset(root: Path) -> None:
+    """Check every shard file the manifest lists against the manifest's sha256; raises a
+    CorruptShardError naming the first damaged or missing file.
+
+    Hashing a dataset reads all of it, so a passed check is recorded in `verified.json`: the
+    manifest's digest and each file's size and mtime. While those are unchanged the check is
+    not repeated, so it costs a stat per file after the first reader; a file rewritten since
+    (bytes flipped in place included) changes its mtime and is hashed again.
+    """
+    root = Path(root)
+    manifest_bytes = (root / MANIFEST).read_bytes()
+    expected = {
+        Path(entry["path"]) / name: digest
+        for entry in json.loads(manifest_bytes)["shards"]
+        for name, digest in entry["checksums"].items()
+    }
+    stamp = {
+        "manifest_sha256": hashlib.sha256(manifest_bytes).hexdigest(),
+        "files": {str(rel): _file_stamp(root / rel) for rel in expected},
+    }
+    marker = root / VERIFIED
+    if marker.exists() and json.loads(marker.read_text()) == stamp:
+        return
+    advice = f"delete {root} and it is collected again (by task=collect or the task needing it)"
+    for rel, digest in expected.items():
+        file = root / rel
+        if stamp["files"][str(rel)] is None:
+            raise CorruptShardError(f"dataset {root}: shard file {file} is missing; {advice}")
+        if sha256(file) != digest:
+            raise CorruptShardError(
+                f"dataset {root}: shard file {file} does not match its sha256 in {MANIFEST} "
+                f"({digest[:12]}…), so the dataset is damaged; {advice}"
+            )
+    atomic_write_text(marker, json.dumps(stamp))
+
+
 def remove_partial_shards(root: Path) -> int:
-    """Delete temporary shard directories a killed collection left behind."""
+    """Delete temporary shard directories a killed collection left behind (named
+    `.shard-N.*.tmp` by atomic_directory, `.shard-N.tmp-PID` by earlier versions)."""
     removed = 0
     for split in SPLITS:
-        for tmp in (Path(root) / split).glob(".shard-*.tmp-*"):
+        for tmp in (Path(root) / split).glob(".shard-*.tmp*"):
             shutil.rmtree(tmp, ignore_errors=True)
             removed += 1
     return removed
@@ -178,6 +219,7 @@ class DemoSplit:
     extra_shards: tuple[Path, ...] = ()
 
     def __post_init__(self) -> None:
+        verify_dataset(self.root)
         manifest = json.loads((Path(self.root) / MANIFEST).read_text())
         self.manifest = manifest
         paths = [

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
+from gfpas.atomic import atomic_file
 from gfpas.es.state import ESState
 
 _FILE = "es_state.npz"
@@ -34,7 +34,6 @@ class Checkpointer:
         return final or state.iteration % self.every == 0
 
     def save(self, state: ESState) -> None:
-        self.directory.mkdir(parents=True, exist_ok=True)
         meta = {
             "iteration": state.iteration,
             "rng_state": state.rng_state,
@@ -47,12 +46,8 @@ class Checkpointer:
         if state.adam_m is not None:
             arrays["adam_m"] = state.adam_m
             arrays["adam_v"] = state.adam_v
-        tmp = self.path.with_suffix(".tmp.npz")
-        with open(tmp, "wb") as fh:
+        with atomic_file(self.path) as fh:
             np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, self.path)
 
     def load(self) -> ESState | None:
         if not self.path.exists():

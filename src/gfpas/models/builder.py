@@ -9,10 +9,12 @@ or pool is rejected before anything is built, with the layer and the shapes in t
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-from torch import nn
+from typing import TYPE_CHECKING
 
 from gfpas.models.arch import ArchSpec
+
+if TYPE_CHECKING:
+    from torch import nn
 
 INPUT_SHAPE = (3, 66, 200)  # channels, height, width: the paper's frames
 
@@ -80,6 +82,10 @@ def parameter_count(spec: ArchSpec, input_shape: tuple[int, int, int] = INPUT_SH
 
 
 def build(spec: ArchSpec, input_shape: tuple[int, int, int] = INPUT_SHAPE) -> nn.Sequential:
+    # torch only here: the layer table and parameter count (config validation, task=describe)
+    # are plain arithmetic and must not pay torch's import.
+    from torch import nn
+
     rows = layer_table(spec, input_shape)  # collapse → ArchitectureError before building
     features = next(r.output_shape[0] for r in rows if r.name == "flatten")
     modules: list[nn.Module] = []

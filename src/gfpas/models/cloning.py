@@ -6,7 +6,6 @@ maximises, is −(minimum validation total loss over the last 5 epochs).
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -15,9 +14,11 @@ import torch
 from lightning.pytorch.callbacks import Callback
 from torch import nn
 
+from gfpas.atomic import atomic_file
 from gfpas.driving.dataset import LABELS
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import INPUT_SHAPE, build
+from gfpas.models.data import epoch_seed
 
 
 def r1(validation_losses: Sequence[float], window: int = 5) -> float:
@@ -47,6 +48,18 @@ class LossHistory(Callback):
     def load_state_dict(self, state: dict) -> None:
         self.val_total = list(state["val_total"])
         self.train_total = list(state.get("train_total", []))
+
+
+class EpochSeeding(Callback):
+    """Seeds torch's global generator (dropout's) from (seed, epoch) as each training epoch
+    starts: a checkpoint does not hold that generator's state, so without this a resumed
+    training would draw other dropout masks than the uninterrupted one."""
+
+    def __init__(self, seed: int) -> None:
+        self.seed = seed
+
+    def on_train_epoch_start(self, trainer, pl_module) -> None:
+        torch.manual_seed(epoch_seed(self.seed, trainer.current_epoch))
 
 
 class BehaviouralCloning(L.LightningModule):
@@ -123,15 +136,13 @@ def save_policy(model: BehaviouralCloning, path: Path) -> Path:
     """Write `model` as a checkpoint that `BehaviouralCloning.load_from_checkpoint` (and so
     task=evaluate) loads with weights_only=True; written to a temporary name, then renamed."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    torch.save(
-        {
-            "state_dict": model.state_dict(),
-            "hyper_parameters": dict(model.hparams),
-            "pytorch-lightning_version": L.__version__,
-        },
-        tmp,
-    )
-    tmp.replace(path)
+    with atomic_file(path) as fh:
+        torch.save(
+            {
+                "state_dict": model.state_dict(),
+                "hyper_parameters": dict(model.hparams),
+                "pytorch-lightning_version": L.__version__,
+            },
+            fh,
+        )
     return path

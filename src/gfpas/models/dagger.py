@@ -8,7 +8,6 @@ those states, labelled with the expert's action there, into the training set.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,24 +16,6 @@ from gfpas.driving.dataset import ShardWriter, read_shard_record
 from gfpas.driving.env import DriveEnv, as_domain
 from gfpas.driving.rollout import Policy, run_episode
 from gfpas.driving.safety import SafetyCounters
-
-
-@dataclass
-class DaggerConfig:
-    """`task.dagger` of task=bc: rounds after the first training (0: none)."""
-
-    rounds: int = 0
-    # Source-domain episodes the policy drives per round, relabelled by the expert.
-    episodes: int = 8
-    # Further epochs of training on demonstrations + relabelled frames after each round.
-    epochs: int = 2
-
-    def __post_init__(self) -> None:
-        for key, low in (("rounds", 0), ("episodes", 1), ("epochs", 1)):
-            if getattr(self, key) < low:
-                raise ValueError(
-                    f"task.dagger.{key}={getattr(self, key)!r} is not allowed: must be >= {low}"
-                )
 
 
 class ExpertLabels:

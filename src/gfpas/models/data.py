@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset, Subset
+from torch.utils.data import DataLoader, Dataset, Sampler, Subset
 
 from gfpas.driving.dataset import DemoSplit
 
@@ -48,6 +49,36 @@ def evenly_spaced(length: int, count: int | None) -> np.ndarray:
     return np.linspace(0, length - 1, count).round().astype(np.int64)
 
 
+def epoch_seed(seed: int, epoch: int) -> int:
+    """An independent seed for each (seed, epoch)."""
+    return int(np.random.SeedSequence([seed, epoch]).generate_state(1)[0])
+
+
+class EpochShuffle(Sampler[int]):
+    """A random order of range(length) that is a function of (seed, epoch) alone.
+
+    Lightning calls `set_epoch` at the start of every epoch (as for a DistributedSampler), a
+    resumed training included, so the epoch a training resumes at is shuffled as it was in the
+    uninterrupted one. A generator carried from epoch to epoch (DataLoader(shuffle=True,
+    generator=...)) starts afresh in the resumed process, which shuffles epoch e like epoch 0.
+    """
+
+    def __init__(self, length: int, seed: int) -> None:
+        self.length = length
+        self.seed = seed
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def __len__(self) -> int:
+        return self.length
+
+    def __iter__(self) -> Iterator[int]:
+        generator = torch.Generator().manual_seed(epoch_seed(self.seed, self.epoch))
+        return iter(torch.randperm(self.length, generator=generator).tolist())
+
+
 class DemoDataModule(L.LightningDataModule):
     """Train/val/test loaders; `limits` caps a split's frames (evenly spaced), as the search's
     children train on a subset to keep a child training short; `extra_train` shards (DAgger's
@@ -77,15 +108,19 @@ class DemoDataModule(L.LightningDataModule):
                 raise ValueError(f"dataset {self.root} has no {name} frames: collect more episodes")
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
-        generator = torch.Generator().manual_seed(self.seed)
         frames = FrameDataset(self.splits[split])
         picks = evenly_spaced(len(frames), self.limits.get(split))
         return DataLoader(
             frames if len(picks) == len(frames) else Subset(frames, picks.tolist()),
             batch_size=self.batch_size,
-            shuffle=shuffle,
+            sampler=EpochShuffle(len(picks), self.seed) if shuffle else None,
             num_workers=self.num_workers,
-            generator=generator if shuffle else None,
+            # Each pass over a loader draws a seed for its worker processes (which draw nothing
+            # from it): from this generator, not from torch's global one, which dropout uses
+            # and EpochSeeding seeds per epoch; Lightning starts a fit's first pass before
+            # that seeding, later passes after it, so a global draw would shift dropout's
+            # masks in a resumed training.
+            generator=torch.Generator().manual_seed(self.seed),
             persistent_workers=self.num_workers > 0,
         )
 

@@ -27,7 +27,7 @@ def adaptation_figures(runs: dict, out_dir: Path, client: MlflowClient, window: 
     rewards, crashes, centre = {}, {}, {}
     for (model, init), run in sorted(runs.items()):
         label = f"{model}, {'w.' if init == 'demo' else 'w.o.'} demo"
-        episodes, values = metric_series(client, run.info.run_id, "adapt/episode_reward_pct")
+        episodes, values = metric_series(client, run.info.run_id, "adapt_episode/reward_pct")
         rewards[label] = (episodes, _moving_average(values, window))
         centre[label] = metric_series(client, run.info.run_id, "adapt/centre_reward_pct")
         steps = dict(zip(*metric_series(client, run.info.run_id, "adapt/env_steps"), strict=True))
@@ -64,8 +64,8 @@ def noise_ablation_figure(runs: dict, path: Path, client: MlflowClient, title: s
     current, best = {}, {}
     for (noise, estimator, scale), run in sorted(runs.items()):
         label = f"{noise} {estimator} scale {scale}"
-        current[label] = metric_series(client, run.info.run_id, "search/reward")
-        best[label] = metric_series(client, run.info.run_id, "search/best_reward")
+        current[label] = metric_series(client, run.info.run_id, "search_iteration/reward")
+        best[label] = metric_series(client, run.info.run_id, "search_iteration/best_reward")
     return line_plot(
         [("reward of the controller's child", current), ("best reward so far", best)],
         "controller iteration",

@@ -2,14 +2,17 @@
 
 A child is trained by behavioural cloning on a fixed, evenly spaced subset of the
 demonstrations; its record (R1, loss histories, parameters, seconds) is written atomically to
-the cache directory, which outlives the run, so a restarted or a second search reuses it.
+the cache directory, which outlives the run, so a restarted or a second search reuses it. Each
+cache file carries the sha256 of its record, checked on every read: a truncated or edited
+file is a miss (the child is trained again and the file rewritten), never a crash of the
+search nor an R1 taken on trust.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
-import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -17,31 +20,15 @@ from typing import Any
 
 import lightning as L
 
+from gfpas.atomic import atomic_write_text
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import parameter_count
 from gfpas.models.cloning import BehaviouralCloning, LossHistory, r1
 from gfpas.models.data import DemoDataModule
+from gfpas.search.config import ChildTrainingConfig
 from gfpas.tracking.params import digest
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class ChildTrainingConfig:
-    epochs: int = 5
-    # Frames of the train / val splits a child sees (evenly spaced); null for all.
-    train_frames: int | None = 1000
-    val_frames: int | None = 400
-    batch_size: int = 64
-    lr: float = 1.0e-3
-
-    def __post_init__(self) -> None:
-        for key in ("epochs", "batch_size", "train_frames", "val_frames"):
-            value = getattr(self, key)
-            if value is not None and value < 1:
-                raise ValueError(f"search.child.{key}={value!r} is not allowed: must be >= 1")
-        if self.lr <= 0:
-            raise ValueError(f"search.child.lr={self.lr!r} is not allowed: must be > 0")
 
 
 @dataclass(frozen=True)
@@ -98,10 +85,11 @@ class ChildTrainer:
         return self.cache_dir / f"{key}.json"
 
     def cached(self, spec: ArchSpec) -> ChildRecord | None:
-        path = self._path(self.key(spec))
+        key = self.key(spec)
+        path = self._path(key)
         if not path.exists():
             return None
-        return ChildRecord(**json.loads(path.read_text()))
+        return read_record(path, key)
 
     def train(self, spec: ArchSpec) -> tuple[ChildRecord, bool]:
         """(record, cache hit?). Raises ArchitectureError if the child cannot be built."""
@@ -146,8 +134,32 @@ class ChildTrainer:
         return record, False
 
     def _write(self, record: ChildRecord) -> None:
-        self.cache_dir.mkdir(parents=True, exist_ok=True)
-        path = self._path(record.key)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(record.to_json()))
-        os.replace(tmp, path)
+        payload = record.to_json()
+        stored = {"record": payload, "sha256": _checksum(payload)}
+        atomic_write_text(self._path(record.key), json.dumps(stored))
+
+
+def _checksum(payload: dict[str, Any]) -> str:
+    """sha256 of the record's canonical JSON (sorted keys), which a reader recomputes from the
+    parsed record: JSON round-trips its strings, ints and floats exactly."""
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def read_record(path: Path, key: str) -> ChildRecord | None:
+    """The record in cache file `path` if it is whole, matches its checksum and is the record
+    of child `key`; else None (a miss), with a warning naming the file."""
+    try:
+        stored = json.loads(path.read_text())
+        payload = stored["record"]
+        if stored["sha256"] != _checksum(payload):
+            problem = "its record does not match its sha256 (edited or damaged)"
+        elif payload["key"] != key:
+            problem = f"it holds the record of child {payload['key']}, not {key}"
+        else:
+            return ChildRecord(**payload)
+    # ValueError: not JSON (a truncated file) or not UTF-8; KeyError/TypeError: not a record
+    # of this format (a file from before checksums included).
+    except (ValueError, KeyError, TypeError) as error:
+        problem = f"it is not a readable record ({type(error).__name__}: {error})"
+    log.warning("child cache file %s is not trusted: %s; training the child again", path, problem)
+    return None

@@ -9,9 +9,6 @@ search keeps its optimizer state when it grows the child.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from enum import Enum
-
 import numpy as np
 import torch
 from torch import nn
@@ -19,32 +16,7 @@ from torch import nn
 from gfpas.models.arch import ArchSpec
 from gfpas.models.space import SearchSpace
 from gfpas.search import grammar
-
-
-class Decoding(str, Enum):
-    greedy = "greedy"
-    sample = "sample"
-
-
-@dataclass
-class ControllerConfig:
-    hidden: int = 10
-    layers: int = 3
-    # Weights start from Laplace(0, init_scale), the paper's initialisation.
-    init_scale: float = 0.07
-    decoding: Decoding = Decoding.greedy
-
-    def __post_init__(self) -> None:
-        self.decoding = Decoding(self.decoding)
-        for key in ("hidden", "layers"):
-            if getattr(self, key) < 1:
-                raise ValueError(
-                    f"search.controller.{key}={getattr(self, key)!r} is not allowed: must be >= 1"
-                )
-        if self.init_scale <= 0:
-            raise ValueError(
-                f"search.controller.init_scale={self.init_scale!r} is not allowed: must be > 0"
-            )
+from gfpas.search.config import ControllerConfig, Decoding
 
 
 class Controller(nn.Module):

@@ -12,13 +12,13 @@ random: children drawn uniformly from the same space (depth uniform in 1..max de
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import mlflow
 import numpy as np
 
+from gfpas.atomic import atomic_write_text
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.models.arch import ArchSpec
@@ -98,13 +98,13 @@ def es_search(
         log_metrics(
             {
                 **es_step_metrics(state, info),
-                "search/reward": center.reward,
-                "search/r1": center.r1 if center.r1 is not None else float("nan"),
-                "search/r2": center.r2 if center.r2 is not None else float("nan"),
-                "search/depth": depth,
-                "search/best_reward": tally.best_reward,
-                "search/child_trainings": len(tally.trainings),
-                "search/cache_hits": tally.cache_hits,
+                "search_iteration/reward": center.reward,
+                "search_iteration/r1": center.r1 if center.r1 is not None else float("nan"),
+                "search_iteration/r2": center.r2 if center.r2 is not None else float("nan"),
+                "search_iteration/depth": depth,
+                "search_iteration/best_reward": tally.best_reward,
+                "search_iteration/child_trainings": len(tally.trainings),
+                "search_iteration/cache_hits": tally.cache_hits,
             },
             step=info.iteration,
         )
@@ -181,21 +181,18 @@ def random_search(
         tally.record(spec, evaluation, step)
         log_metrics(
             {
-                "search/reward": evaluation.reward,
-                "search/depth": len(spec.conv) + len(spec.fc),
-                "search/best_reward": tally.best_reward,
-                "search/child_trainings": len(tally.trainings),
-                "search/cache_hits": tally.cache_hits,
+                "search_iteration/reward": evaluation.reward,
+                "search_iteration/depth": len(spec.conv) + len(spec.fc),
+                "search_iteration/best_reward": tally.best_reward,
+                "search_iteration/child_trainings": len(tally.trainings),
+                "search_iteration/cache_hits": tally.cache_hits,
             },
             step=step,
         )
         tally.log_iteration(step, depth, evaluation)
         step += 1
         saved = {"step": step, "rng_state": rng.bit_generator.state, "tally": tally.to_json()}
-        state_dir.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(saved))
-        os.replace(tmp, path)
+        atomic_write_text(path, json.dumps(saved))
         progress.update(len(tally.trainings), best=tally.best_reward)
     return tally
 

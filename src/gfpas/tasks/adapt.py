@@ -12,18 +12,16 @@ from __future__ import annotations
 
 import functools
 import logging
-from dataclasses import dataclass, field
-from enum import Enum
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
-from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, averaged_reward
+from gfpas.adapt.lifetime import Lifetime, averaged_reward
 from gfpas.adapt.loop import AdaptPlan, adapt
-from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
+from gfpas.adapt.policy import Parameterisation, PolicyFamily
 from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
 from gfpas.driving.dataset import LABELS
 from gfpas.driving.env import as_domain
@@ -35,76 +33,30 @@ from gfpas.models.cloning import BehaviouralCloning, save_policy
 from gfpas.models.closed_loop import drive_policy
 from gfpas.models.data import DemoDataModule
 from gfpas.tasks import bc
-from gfpas.tasks.bc import BcTaskConfig
 from gfpas.tasks.collect import ensure_dataset
+from gfpas.tasks.configs import REWARD_DOMAINS, Init, Rollout
+from gfpas.tracking.logged import log_demonstrations, log_policy, version_tags
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.params import digest
 from gfpas.tracking.run import tracked_run
 
 log = logging.getLogger(__name__)
 
-REWARD_DOMAINS = ("source", "target")
 # The adapted policy, a BehaviouralCloning checkpoint that task=evaluate drives.
 ADAPTED_POLICY = "policy.ckpt"
 # A random initialisation has seen no demonstrations, so no dataset statistics either.
 RANDOM_INIT_MEAN, RANDOM_INIT_STD = [127.5] * 3, [64.0] * 3
 
 
-class Init(str, Enum):
-    demo = "demo"
-    random = "random"
-
-
-class Rollout(str, Enum):
-    lockstep = "lockstep"
-    one_at_a_time = "one_at_a_time"
-
-
-@dataclass
-class AdaptTaskConfig:
-    name: str = "adapt"
-    # The behavioural cloning a demo init starts from; its data's source/target domains are
-    # the domains the policy is rewarded in, and its test split (target) measures Table 4.
-    bc: BcTaskConfig = MISSING
-    init: Init = Init.demo
-    # The paper's reward settings: [target] (T), [source] (S), [source, target] (S+T).
-    reward_on: list[str] = field(default_factory=lambda: ["target"])
-    episodes_per_member: int = 1
-    # Episodes per reward domain the centre policy drives at every iteration (fixed seeds).
-    centre_episodes: int = "${preset.adapt_centre_episodes}"  # type: ignore[assignment]
-    # layer_relative: noise in units of each layer's weight RMS; absolute: the paper's raw
-    # noise on every weight (with optimizer=laplace: Laplace(0, 0.07)).
-    perturbation: Perturbation = Perturbation.layer_relative
-    # Seeded target-domain episodes driven before and after adaptation by every setting
-    # (Table 4's closed-loop columns); a test, not counted in the lifetime.
-    target_test_episodes: int = "${preset.adapt_centre_episodes}"  # type: ignore[assignment]
-    episode_s: float = "${preset.adapt_episode_s}"  # type: ignore[assignment]
-    iterations: int = "${preset.adapt_iterations}"  # type: ignore[assignment]
-    convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)
-    stop_at_convergence: bool = True
-    # lockstep: one batched forward per step for the population (evaluation.backend=process
-    # splits it across evaluation.workers processes); one_at_a_time: the reference.
-    rollout: Rollout = Rollout.lockstep
-    scene_condition: str = "rain_night"
-
-    def __post_init__(self) -> None:
-        self.init = Init(self.init)
-        self.rollout = Rollout(self.rollout)
-        self.perturbation = Perturbation(self.perturbation)
-        if not self.reward_on or any(d not in REWARD_DOMAINS for d in self.reward_on):
-            raise ValueError(
-                f"task.reward_on={list(self.reward_on)} is not allowed: a non-empty list drawn "
-                f"from {list(REWARD_DOMAINS)}"
-            )
-        for key in ("episodes_per_member", "centre_episodes", "iterations", "target_test_episodes"):
-            if getattr(self, key) < 1:
-                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: >= 1")
-        if self.episode_s <= 0:
-            raise ValueError(f"task.episode_s={self.episode_s!r} is not allowed: must be > 0")
-
-
 def setting_name(reward_on: list[str]) -> str:
     return "+".join({"source": "S", "target": "T"}[d] for d in reward_on)
+
+
+def registered_policy_name(cfg: DictConfig) -> str:
+    """The model-registry name of an adapted policy: <model>-adapted-<setting> from
+    demonstrations (e.g. large-adapted-T), <model>-random-adapted-<setting> from scratch."""
+    init = "" if cfg.task.init is Init.demo else "random-"
+    return f"{cfg.model.name}-{init}adapted-{setting_name(list(cfg.task.reward_on))}"
 
 
 def initial_policy(cfg: DictConfig) -> BehaviouralCloning:
@@ -175,6 +127,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     scene = stalled_car_frame(domains["target"], task.scene_condition)
     name = f"adapt-{cfg.model.name}-{container['task']['init']}-{setting}"
     with tracked_run(cfg, run_name=name, tags=tags, state_dir=state_dir) as run_id:
+        # The test split measures Table 4; the demonstrations a demo init learnt from are the
+        # inputs of its bc run.
+        log_demonstrations(root, ("test",))
         report = functools.partial(
             policy_report,
             family,
@@ -201,7 +156,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             close()
         adapted = parameterisation.weights(state.theta)
         after = report(adapted)
-        save_policy(family.load(adapted), state_dir / ADAPTED_POLICY)
+        policy = family.load(adapted)
+        save_policy(policy, state_dir / ADAPTED_POLICY)
+        log_policy(policy, registered_policy_name(cfg), version_tags(cfg))
         metrics = _final_metrics(lifetime, state.wall_time_s, plan, before, after, theta0.size)
         log_metrics(metrics)
     log.info(

@@ -9,22 +9,23 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import lightning as L
 from lightning.pytorch.callbacks import ModelCheckpoint
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from gfpas.driving.dataset import episode_seed
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import parameter_count
-from gfpas.models.cloning import BehaviouralCloning, LossHistory, r1
+from gfpas.models.cloning import BehaviouralCloning, EpochSeeding, LossHistory, r1
 from gfpas.models.closed_loop import drive_policy, network_policy
-from gfpas.models.dagger import DaggerConfig, relabelled_shard
+from gfpas.models.dagger import relabelled_shard
 from gfpas.models.data import DemoDataModule, channel_statistics
-from gfpas.tasks.collect import CollectTaskConfig, ensure_dataset
+from gfpas.progress import ProgressLine
+from gfpas.tasks.collect import ensure_dataset
+from gfpas.tracking.logged import DEMO_SPLITS, log_demonstrations, log_policy, version_tags
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.params import digest
 from gfpas.tracking.run import tracked_run
@@ -32,33 +33,13 @@ from gfpas.tracking.run import tracked_run
 log = logging.getLogger(__name__)
 
 
-@dataclass
-class BcTaskConfig:
-    name: str = "bc"
-    data: CollectTaskConfig = MISSING  # the collect config of the demonstrations it learns from
-    epochs: int = "${preset.bc_epochs}"  # type: ignore[assignment]
-    batch_size: int = 64
-    lr: float = 1.0e-3
-    num_workers: int = 0
-    # Closed-loop check after training: episodes driven by the network in `domain`.
-    eval_episodes: int = "${preset.bc_eval_episodes}"  # type: ignore[assignment]
-    # Optional DAgger rounds after the first `epochs` (off by default).
-    dagger: DaggerConfig = field(default_factory=DaggerConfig)
-
-    def __post_init__(self) -> None:
-        for key in ("epochs", "batch_size"):
-            if getattr(self, key) < 1:
-                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
-        if self.lr <= 0:
-            raise ValueError(f"task.lr={self.lr!r} is not allowed: must be > 0")
-        for key in ("num_workers", "eval_episodes"):
-            if getattr(self, key) < 0:
-                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 0")
-
-
 class EpochMetrics(LossHistory):
-    """The loss history (in the checkpoint, so R1 survives a resume), and each epoch's losses
-    sent to the active MLflow run."""
+    """The loss history (in the checkpoint, so R1 survives a resume), each epoch's losses
+    sent to the active MLflow run, and a progress line."""
+
+    def __init__(self, progress: ProgressLine) -> None:
+        super().__init__()
+        self.progress = progress
 
     def on_train_epoch_end(self, trainer, pl_module) -> None:
         super().on_train_epoch_end(trainer, pl_module)
@@ -66,6 +47,11 @@ class EpochMetrics(LossHistory):
             f"bc/{k}": float(v) for k, v in trainer.callback_metrics.items() if k.endswith("_mse")
         }
         log_metrics(metrics, step=trainer.current_epoch)
+        self.progress.update(
+            trainer.current_epoch + 1,
+            train_total_mse=self.train_total[-1],
+            val_total_mse=self.val_total[-1] if self.val_total else float("nan"),
+        )
 
 
 def drive(model: BehaviouralCloning, domain: dict, episodes: int, seed: int) -> dict[str, float]:
@@ -113,7 +99,9 @@ def ensure_trained(cfg: DictConfig) -> Path:
     return state_dir / "last.ckpt"
 
 
-def _trainer(max_epochs: int, state_dir: Path, history: EpochMetrics) -> L.Trainer:
+def _trainer(
+    max_epochs: int, state_dir: Path, history: EpochMetrics, seed: int, verbose: bool
+) -> L.Trainer:
     return L.Trainer(
         max_epochs=max_epochs,
         accelerator="auto",
@@ -125,8 +113,13 @@ def _trainer(max_epochs: int, state_dir: Path, history: EpochMetrics) -> L.Train
                 dirpath=state_dir, filename="last", save_top_k=1, enable_version_counter=False
             ),
             history,
+            # With the datamodule's EpochShuffle, epoch e's randomness is a function of
+            # (seed, e): a resumed training repeats the uninterrupted one exactly.
+            EpochSeeding(seed),
         ],
         enable_model_summary=False,
+        # Lightning's bars redraw per batch; by default EpochMetrics' one line per epoch.
+        enable_progress_bar=verbose,
         num_sanity_val_steps=0,
     )
 
@@ -142,14 +135,18 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         cfg, run_name=f"bc-{cfg.model.name}", tags=tags, state_dir=state_dir
     ) as run_id:
         L.seed_everything(cfg.seed, workers=True, verbose=False)
+        log_demonstrations(root, DEMO_SPLITS)
         data = DemoDataModule(root, task.batch_size, task.num_workers, cfg.seed)
         mean, std = channel_statistics(data.splits["train"], seed=cfg.seed)
         model = BehaviouralCloning(spec.to_dict(), mean, std, lr=task.lr)
-        history = EpochMetrics()
+        epochs = task.epochs + task.dagger.rounds * task.dagger.epochs
+        history = EpochMetrics(
+            ProgressLine(epochs, f"bc {cfg.model.name} epochs", every_s=cfg.progress_every_s)
+        )
         last = state_dir / "last.ckpt"
         if last.exists():
             log.info("resuming behavioural cloning from %s", last)
-        trainer = _trainer(task.epochs, state_dir, history)
+        trainer = _trainer(task.epochs, state_dir, history, cfg.seed, cfg.verbose)
         trainer.fit(
             model, datamodule=data, ckpt_path=last if last.exists() else None, weights_only=True
         )
@@ -178,7 +175,16 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             data = DemoDataModule(
                 root, task.batch_size, task.num_workers, cfg.seed, extra_train=tuple(relabelled)
             )
-            trainer = _trainer(task.epochs + round_ * task.dagger.epochs, state_dir, history)
+            # The drive left the network in eval mode; Lightning keeps a module's mode, and
+            # training on in eval mode would switch dropout off.
+            model.train()
+            trainer = _trainer(
+                task.epochs + round_ * task.dagger.epochs,
+                state_dir,
+                history,
+                cfg.seed,
+                cfg.verbose,
+            )
             trainer.fit(model, datamodule=data, ckpt_path=last, weights_only=True)
         tested = trainer.test(model, datamodule=data, verbose=False)[0]
         metrics = {f"bc/{k}": float(v) for k, v in tested.items()}
@@ -199,6 +205,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             domain = OmegaConf.to_container(cfg.domain, resolve=True, enum_to_str=True)
             metrics.update(drive(model, domain, task.eval_episodes, cfg.seed))
         log_metrics(metrics)
+        log_policy(model, f"{cfg.model.name}-bc", version_tags(cfg))
         (state_dir / RESULT_FILE).write_text(json.dumps({"run_id": run_id, **metrics}))
     log.info(
         "bc %s (%s parameters): val total MSE %.4f, test %.4f, R1 %.4f",

@@ -9,7 +9,6 @@ import logging
 import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +17,7 @@ import mlflow
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from gfpas.atomic import atomic_write_text
 from gfpas.driving.camera import draw_speed_gauge
 from gfpas.driving.conditions import CONDITIONS, apply_condition, condition_grid
 from gfpas.driving.dataset import (
@@ -30,7 +30,7 @@ from gfpas.driving.dataset import (
     shard_dir,
     verify_shard,
 )
-from gfpas.driving.domains import ROADS, DomainConfig
+from gfpas.driving.domains import ROADS
 from gfpas.driving.env import DriveEnv, as_domain
 from gfpas.driving.noise_injection import ActionNoiseConfig, NoisyExpert
 from gfpas.driving.rollout import expert_policy, run_episode
@@ -41,32 +41,6 @@ from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class CollectTaskConfig:
-    name: str = "collect"
-    source: DomainConfig = field(default_factory=DomainConfig)
-    target: DomainConfig = field(default_factory=DomainConfig)
-    train_episodes: int = "${preset.collect_train_episodes}"  # type: ignore[assignment]
-    val_episodes: int = "${preset.collect_val_episodes}"  # type: ignore[assignment]
-    test_episodes: int = "${preset.collect_test_episodes}"  # type: ignore[assignment]
-    episode_s: float = "${preset.collect_episode_s}"  # type: ignore[assignment]
-    episodes_per_shard: int = 4
-    workers: int = 2
-    grid_samples: int = 4
-    # Noise injected into the executed action of train/val episodes; labels stay clean.
-    noise: ActionNoiseConfig = field(default_factory=ActionNoiseConfig)
-
-    def __post_init__(self) -> None:
-        for key in ("train_episodes", "val_episodes", "test_episodes"):
-            if getattr(self, key) < 0:
-                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 0")
-        for key in ("episodes_per_shard", "workers"):
-            if getattr(self, key) < 1:
-                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
-        if self.episode_s <= 0:
-            raise ValueError(f"task.episode_s={self.episode_s!r} is not allowed: must be > 0")
 
 
 def dataset_identity(task: DictConfig, seed: int) -> dict[str, Any]:
@@ -291,7 +265,5 @@ def _write_manifest(root: Path, task: DictConfig, seed: int, jobs: list, records
         "labels": ["steering", "throttle", "brake"],
         "shards": shards,
     }
-    tmp = root / f".{MANIFEST}.tmp"
-    tmp.write_text(json.dumps(manifest, indent=1))
-    tmp.replace(root / MANIFEST)
+    atomic_write_text(root / MANIFEST, json.dumps(manifest, indent=1))
     return manifest

@@ -2,17 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import describe
-
-
-@dataclass
-class DescribeTaskConfig:
-    name: str = "describe"
 
 
 def run(cfg: DictConfig) -> str:

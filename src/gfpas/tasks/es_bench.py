@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 from typing import Any
@@ -16,27 +15,6 @@ from gfpas.tracking.params import config_hash
 from gfpas.tracking.run import tracked_run
 
 log = logging.getLogger(__name__)
-
-
-class BenchObjective(str, Enum):
-    sphere = "sphere"
-    rosenbrock = "rosenbrock"
-    noisy_quadratic = "noisy_quadratic"
-
-
-@dataclass
-class EsBenchTaskConfig:
-    name: str = "es_bench"
-    objective: BenchObjective = BenchObjective.sphere
-    dim: int = "${preset.es_dim}"  # type: ignore[assignment]
-    iterations: int = "${preset.es_iterations}"  # type: ignore[assignment]
-    checkpoint_every: int = 10
-
-    def __post_init__(self) -> None:
-        self.objective = BenchObjective(self.objective)
-        for key in ("dim", "iterations", "checkpoint_every"):
-            if getattr(self, key) < 1:
-                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
 
 
 def state_dir(cfg: DictConfig) -> Path:

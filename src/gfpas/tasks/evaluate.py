@@ -1,13 +1,15 @@
 """task=evaluate: drive a trained policy closed-loop in `domain` for N seeded episodes.
 
-The policy is a BehaviouralCloning checkpoint: by default the behavioural cloning of `model`
-that `task.bc` describes (trained first if it has not finished), or any checkpoint given as
-`task.checkpoint` (a BC `last.ckpt`, an adapted `policy.ckpt`). Reward %, crash-free %,
+The policy is by default the behavioural cloning of `model` that `task.bc` describes (trained
+first if it has not finished), or `task.policy`: a BehaviouralCloning checkpoint (a BC
+`last.ckpt`, an adapted `policy.ckpt`) or a policy logged to MLflow (`runs:/<run id>/policy`,
+`models:/<registered name>/<version>`). Reward %, crash-free %,
 crashes/km and lane violations/km go to MLflow, and the first `task.gif_episodes` episodes,
 as the policy saw them, go to the run as GIFs under `episodes/`.
 
     python -m gfpas task=evaluate model=bojarski domain=target task.episodes=50
-    python -m gfpas task=evaluate domain=target task.checkpoint=state/adapt/<hash>/policy.ckpt
+    python -m gfpas task=evaluate domain=target task.policy=state/adapt/<hash>/policy.ckpt
+    python -m gfpas task=evaluate domain=target task.policy=models:/large-adapted-T/1
 
 Episode seeds are those bc's closed-loop check drives (the "test" stream from 2,000,000), so
 numbers are comparable across policies, and with `bc/eval_*`.
@@ -17,56 +19,27 @@ from __future__ import annotations
 
 import logging
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import mlflow
 import numpy as np
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf
 from PIL import Image
 
 from gfpas.models.arch import ArchSpec
 from gfpas.models.cloning import BehaviouralCloning
 from gfpas.models.closed_loop import drive_policy
 from gfpas.tasks import bc
+from gfpas.tracking.logged import MODEL_URI_SCHEMES, is_model_uri, load_policy
 from gfpas.tracking.metrics import log_metrics
-from gfpas.tracking.run import tracked_run
+from gfpas.tracking.run import tracked_run, tracking_uri
 
 log = logging.getLogger(__name__)
 
 # Where the MLflow run keeps the recorded episodes.
 GIF_ARTIFACT_DIR = "episodes"
-# GIF frame delays are in hundredths of a second.
-MAX_GIF_FPS = 50
-
-
-@dataclass
-class EvaluateTaskConfig:
-    name: str = "evaluate"
-    # The behavioural cloning whose checkpoint is evaluated when `checkpoint` is null.
-    bc: bc.BcTaskConfig = MISSING
-    # A BehaviouralCloning Lightning checkpoint; relative paths are looked up from the working
-    # directory, then from paths.root_dir. Null: bc's checkpoint of `model`.
-    checkpoint: str | None = None
-    episodes: int = "${preset.evaluate_episodes}"  # type: ignore[assignment]
-    # How many of the episodes (the first ones) to record as GIFs; 0 records none.
-    gif_episodes: int = 1
-    gif_fps: int = 5
-
-    def __post_init__(self) -> None:
-        if self.episodes < 1:
-            raise ValueError(f"task.episodes={self.episodes!r} is not allowed: must be >= 1")
-        if not 0 <= self.gif_episodes <= self.episodes:
-            raise ValueError(
-                f"task.gif_episodes={self.gif_episodes!r} is not allowed: must be >= 0 and <= "
-                f"task.episodes ({self.episodes})"
-            )
-        if not 1 <= self.gif_fps <= MAX_GIF_FPS:
-            raise ValueError(
-                f"task.gif_fps={self.gif_fps!r} is not allowed: must be in [1, {MAX_GIF_FPS}]"
-            )
 
 
 def write_gif(frames: list[np.ndarray], path: Path, fps: int) -> Path:
@@ -78,8 +51,9 @@ def write_gif(frames: list[np.ndarray], path: Path, fps: int) -> Path:
 
 
 def resolve_checkpoint(cfg: DictConfig) -> Path:
-    """`task.checkpoint`, or bc's final checkpoint of `model` (trained first if missing)."""
-    given = cfg.task.checkpoint
+    """The checkpoint file `task.policy` names, or bc's final checkpoint of `model` (trained
+    first if missing)."""
+    given = cfg.task.policy
     if given is None:
         return bc.ensure_trained(bc.as_bc_config(cfg))
     path = Path(given).expanduser()
@@ -88,9 +62,23 @@ def resolve_checkpoint(cfg: DictConfig) -> Path:
         if candidate.is_file():
             return candidate.resolve()
     raise FileNotFoundError(
-        f"task.checkpoint={given!r}: no checkpoint file at "
+        f"task.policy={given!r}: no checkpoint file at "
         + " or ".join(str(c.resolve()) for c in candidates)
+        + f" (an MLflow policy starts with one of {list(MODEL_URI_SCHEMES)})"
     )
+
+
+def load_evaluated_policy(cfg: DictConfig) -> tuple[BehaviouralCloning, str, str]:
+    """(policy, where it came from, its source tag: bc | checkpoint | mlflow)."""
+    given = cfg.task.policy
+    if given is not None and is_model_uri(given):
+        mlflow.set_tracking_uri(tracking_uri(cfg))
+        return load_policy(given), given, "mlflow"
+    checkpoint = resolve_checkpoint(cfg)
+    model = BehaviouralCloning.load_from_checkpoint(
+        checkpoint, map_location="cpu", weights_only=True
+    )
+    return model, str(checkpoint), "bc" if given is None else "checkpoint"
 
 
 def output_dir(cfg: DictConfig) -> Path:
@@ -104,24 +92,23 @@ def output_dir(cfg: DictConfig) -> Path:
 
 def run(cfg: DictConfig) -> dict[str, Any]:
     task = cfg.task
-    checkpoint = resolve_checkpoint(cfg)
-    model = BehaviouralCloning.load_from_checkpoint(
-        checkpoint, map_location="cpu", weights_only=True
-    )
+    model, policy, source = load_evaluated_policy(cfg)
     configured = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
     if model.spec.to_dict() != configured.to_dict():
         log.warning(
-            "the checkpoint's architecture is not model=%s's: the gfpas.model tag names the "
-            "config's model, the policy driven is the checkpoint's",
+            "the policy's architecture is not model=%s's: the gfpas.model tag names the "
+            "config's model, the policy driven is %s",
             cfg.model.name,
+            policy,
         )
     domain = OmegaConf.to_container(cfg.domain, resolve=True, enum_to_str=True)
     tags = {
         "gfpas.model": cfg.model.name,
         "gfpas.domain": cfg.domain.name,
-        "gfpas.policy": str(checkpoint),
-        # bc: the BC training of `model` (Table 2's driving columns); checkpoint: a given file.
-        "gfpas.policy_source": "bc" if task.checkpoint is None else "checkpoint",
+        "gfpas.policy": policy,
+        # bc: the BC training of `model` (Table 2's driving columns); checkpoint: a given file;
+        # mlflow: a logged policy.
+        "gfpas.policy_source": source,
     }
     with tracked_run(
         cfg, run_name=f"evaluate-{cfg.model.name}-{cfg.domain.name}", tags=tags
@@ -141,7 +128,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         "evaluate model=%s (%s) in %s: %.1f%% of %d episodes crash-free, %.2f crashes/km, "
         "%.2f lane violations/km over %.2f km, reward %.1f%% ± %.1f%s",
         cfg.model.name,
-        checkpoint,
+        policy,
         cfg.domain.name,
         result.metrics["crash_free_pct"],
         task.episodes,
@@ -155,7 +142,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     return {
         "run_id": run_id,
         **metrics,
-        "checkpoint": str(checkpoint),
+        "policy": policy,
         "gif": gifs[0] if gifs else None,
         "gifs": gifs,
     }

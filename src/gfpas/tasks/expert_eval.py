@@ -5,7 +5,6 @@ from __future__ import annotations
 import logging
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
@@ -18,21 +17,6 @@ from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class ExpertEvalTaskConfig:
-    name: str = "expert_eval"
-    episodes: int = "${preset.expert_eval_episodes}"  # type: ignore[assignment]
-    workers: int = 2
-    # The bar the issue sets: crash-free episodes and lane-violation events per km.
-    min_crash_free_pct: float = 95.0
-    max_lane_violations_per_km: float = 2.0
-
-    def __post_init__(self) -> None:
-        for key in ("episodes", "workers"):
-            if getattr(self, key) < 1:
-                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
 
 
 def _drive(job: tuple[dict, list[int]]) -> list[tuple[bool, dict]]:

@@ -2,16 +2,18 @@
 
 Runs are found by their tags (task, preset, model, init, reward setting, study), in any
 experiment, so the report also covers runs made by hand or on a cluster. Writes report.md
-(markdown tables + plots), tables.tex (LaTeX) and the PNGs into `task.output_dir`.
+(markdown tables + plots), tables.tex (LaTeX) and the PNGs into `task.output_dir`, and logs
+them as the artifacts of a run in experiment `report`, browsable in the UI beside the runs
+they were built from.
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
+import mlflow
 from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig
 
@@ -19,20 +21,20 @@ from gfpas.report import claims, figures, tables
 from gfpas.report.paper import paper_results
 from gfpas.report.runs import search_runs
 from gfpas.tracking.git import git_commit
-from gfpas.tracking.run import tracking_uri
+from gfpas.tracking.run import tracked_run, tracking_uri
 
 log = logging.getLogger(__name__)
 
 
-@dataclass
-class ReportTaskConfig:
-    name: str = "report"
-    output_dir: str = "${paths.root_dir}/docs/report/${preset.name}"
-    # Episodes averaged in the reward-per-episode plot (paper Fig. 4).
-    reward_window: int = 10
-
-
 def run(cfg: DictConfig) -> dict[str, str]:
+    with tracked_run(cfg, run_name=f"report-{cfg.preset.name}") as run_id:
+        written = _write_report(cfg)
+        if run_id is not None:
+            mlflow.log_artifacts(str(Path(cfg.task.output_dir)), "report")
+    return {"run_id": run_id, **written}
+
+
+def _write_report(cfg: DictConfig) -> dict[str, str]:
     client = MlflowClient(tracking_uri(cfg))
     preset = cfg.preset.name
     paper = paper_results(cfg.paths.paper_results)

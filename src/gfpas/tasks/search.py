@@ -11,13 +11,11 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import dataclass, field
-from enum import Enum
 from pathlib import Path
 from typing import Any
 
 import mlflow
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.config import OptimizerConfig
@@ -32,56 +30,14 @@ from gfpas.search.evaluate import ChildEvaluator
 from gfpas.search.loop import Budget, Growth, es_search, random_search
 from gfpas.search.reward import RewardConfig
 from gfpas.search.tally import Tally
-from gfpas.tasks.collect import CollectTaskConfig, ensure_dataset
+from gfpas.tasks.collect import ensure_dataset
+from gfpas.tasks.configs import Strategy
+from gfpas.tracking.logged import log_demonstrations
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.params import digest
 from gfpas.tracking.run import tracked_run
 
 log = logging.getLogger(__name__)
-
-
-class Strategy(str, Enum):
-    es = "es"
-    random = "random"
-
-    def __str__(self) -> str:  # so `${task.strategy}` interpolates as "es", not "Strategy.es"
-        return self.value
-
-
-@dataclass
-class SearchTaskConfig:
-    name: str = "search"
-    data: CollectTaskConfig = MISSING
-    strategy: Strategy = Strategy.es
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
-    child: ChildTrainingConfig = field(default_factory=ChildTrainingConfig)
-    # Distinct children a run may use (trained, or found in the shared cache).
-    child_trainings: int = "${preset.search_child_trainings}"  # type: ignore[assignment]
-    # es: controller iterations; random: draws, as many as the ES's evaluations in this many
-    # iterations (penalised children included).
-    max_iterations: int = "${preset.search_iterations}"  # type: ignore[assignment]
-    start_depth: int = 1
-    # null: as deep as the search space allows.
-    max_depth: int | None = None
-    # A depth has converged when the best reward of its last `window` iterations beats the
-    # best before them by no more than `tolerance`.
-    window: int = 2
-    tolerance: float = 1.0e-4
-    # The best child is written to conf/model/<export_name>.yaml; null to skip.
-    export_name: str | None = None
-
-    def __post_init__(self) -> None:
-        self.strategy = Strategy(self.strategy)
-        for key in ("child_trainings", "max_iterations", "start_depth", "window"):
-            if getattr(self, key) < 1:
-                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
-        if self.max_depth is not None and self.max_depth < self.start_depth:
-            raise ValueError(
-                f"task.max_depth={self.max_depth!r} is not allowed: must be >= task.start_depth "
-                f"({self.start_depth}) or null"
-            )
-        if self.tolerance < 0:
-            raise ValueError(f"task.tolerance={self.tolerance!r} is not allowed: must be >= 0")
 
 
 def export_model(tally: Tally, name: str, space: SearchSpace, root_dir: str, note: str) -> Path:
@@ -122,6 +78,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     with tracked_run(
         cfg, run_name=f"search-{strategy}-{space.name}", tags=tags, state_dir=state_dir
     ) as run_id:
+        # Children train on train and are scored on val; the test split stays unused.
+        log_demonstrations(root, ("train", "val"))
         stats = channel_statistics(DemoDataModule(root).splits["train"], seed=cfg.seed)
         trainer = ChildTrainer(
             root, stats, child_cfg, Path(cfg.paths.state_dir) / "search" / "children", cfg.seed

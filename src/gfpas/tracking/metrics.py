@@ -66,15 +66,17 @@ METRICS: dict[str, str] = {
     "limit).",
     "evaluate/reward_pct_std": "Standard deviation of the episode reward % across the episodes.",
     # task=search, per iteration (es: controller iteration; random: one draw per step).
-    "search/reward": "Reward R of the child the controller's current weights decode (es, greedy) "
-    "or of the child drawn (random); penalised children get their recorded penalty.",
-    "search/r1": "R1 = −(min validation total MSE over the child's last 5 epochs) of that child.",
-    "search/r2": "R2, the parameter count of that child.",
-    "search/depth": "Layers of that child (es: the depth being optimised).",
-    "search/best_reward": "Best reward of any trained child so far in the run.",
-    "search/child_trainings": "Distinct children the run has used so far (trained now or found "
-    "in the shared cache): what the budget counts.",
-    "search/cache_hits": "Evaluations answered from the child cache (no training).",
+    "search_iteration/reward": "Reward R of the child the controller's current weights decode "
+    "(es, greedy) or of the child drawn (random); penalised children get their recorded "
+    "penalty.",
+    "search_iteration/r1": "R1 = −(min validation total MSE over the child's last 5 epochs) of "
+    "that child.",
+    "search_iteration/r2": "R2, the parameter count of that child.",
+    "search_iteration/depth": "Layers of that child (es: the depth being optimised).",
+    "search_iteration/best_reward": "Best reward of any trained child so far in the run.",
+    "search_iteration/child_trainings": "Distinct children the run has used so far (trained now "
+    "or found in the shared cache): what the budget counts.",
+    "search_iteration/cache_hits": "Evaluations answered from the child cache (no training).",
     # task=search, per child training (step = number of distinct children used so far).
     "search/training_reward": "Reward of the child that used this training.",
     "search/training_best_reward": "Best reward so far, against child trainings used.",
@@ -103,7 +105,7 @@ METRICS: dict[str, str] = {
     "adapt/driving_time_s": "Simulated driving time (s) over the lifetime so far.",
     "adapt/wall_time_s": "Wall-clock seconds of rollouts and updates so far (across resumes).",
     # task=adapt, per episode (step = episode index over the lifetime, from 0).
-    "adapt/episode_reward_pct": "Reward % of each episode, in the order driven (paper Fig. 4).",
+    "adapt_episode/reward_pct": "Reward % of each episode, in the order driven (paper Fig. 4).",
     # task=adapt, once at the end.
     "adapt/params": "Parameters of the adapted policy (the optimizer's dimension).",
     "adapt/converged": "1 if the centre's reward % reached the convergence level, else 0.",
@@ -164,14 +166,53 @@ for _stage, _what in (
         )
 
 
+# What `step` means in each namespace: one axis per namespace, so MLflow's charts put like
+# with like (four adaptation runs line up by iteration). Metrics logged once at the end of a
+# run carry no step. None: the namespace is only ever logged once.
+# (axis, what a step is there) per namespace; None: only ever logged once. Namespaces on one
+# axis may share a call: es/ beside the loop that drives the optimizer (es_bench/, adapt/,
+# search_iteration/), whose iteration k is the optimizer's.
+STEP_AXES: dict[str, tuple[str, str] | None] = {
+    "es": ("iteration", "iteration of the gradient-free optimizer (from 0)"),
+    "es_bench": ("iteration", "iteration of the gradient-free optimizer (from 0)"),
+    "collect": None,
+    "expert_eval": None,
+    "bc": ("epoch", "epoch (from 0)"),
+    "evaluate": None,
+    "search": ("child_training", "child trainings used so far (the search's budget, from 1)"),
+    "search_iteration": (
+        "iteration",
+        "iteration (es: the optimizer's iteration; random: one draw each), from 0",
+    ),
+    "adapt": (
+        "iteration",
+        "iteration of the gradient-free optimizer (from 0; the centre of iteration 0 is the "
+        "starting policy)",
+    ),
+    "adapt_episode": ("episode", "episode index over the adaptation's lifetime (from 0)"),
+}
+
+
+def namespace(name: str) -> str:
+    return name.split("/", 1)[0]
+
+
 def log_metrics(values: Mapping[str, float], step: int | None = None) -> None:
-    """Log registered metrics to the active MLflow run; an unregistered name is a bug.
+    """Log registered metrics to the active MLflow run; an unregistered name is a bug, and so
+    is a step given to metrics whose namespaces count steps differently (see STEP_AXES).
 
     With tracking disabled there is no active run, and nothing is logged.
     """
     unknown = sorted(set(values) - METRICS.keys())
     if unknown:
         raise KeyError(f"metrics {unknown} are not in gfpas.tracking.metrics.METRICS")
+    if step is not None:
+        axes = {(STEP_AXES[namespace(name)] or ("none",))[0] for name in values}
+        if len(axes) != 1 or "none" in axes:
+            raise ValueError(
+                f"metrics {sorted(values)} are logged with step={step}, but their namespaces "
+                f"count steps on the axes {sorted(axes)}: one axis per call"
+            )
     if mlflow.active_run() is not None:
         mlflow.log_metrics({k: float(v) for k, v in values.items()}, step=step)
 
@@ -197,9 +238,19 @@ def markdown_table() -> str:
         "`gfpas.tracking.metrics.METRICS` by `python -m gfpas.tracking.metrics`; edit that table,",
         "not this file.",
         "",
-        "| metric | meaning |",
+        "## Step axes",
+        "",
+        "MLflow's `step` means one thing per namespace, so charts in the UI put like with like.",
+        "Metrics logged once at the end of a run have no step (MLflow shows step 0).",
+        "",
+        "| namespace | step |",
         "| --- | --- |",
     ]
+    lines += [
+        f"| `{ns}/` | {axis[1] if axis else 'none: logged once per run'} |"
+        for ns, axis in STEP_AXES.items()
+    ]
+    lines += ["", "## Metrics", "", "| metric | meaning |", "| --- | --- |"]
     lines += [f"| `{name}` | {meaning} |" for name, meaning in METRICS.items()]
     return "\n".join(lines) + "\n"
 

@@ -20,6 +20,7 @@ NON_IDENTITY_KEYS = (
     "resume",
     "reuse_finished",
     "progress_every_s",
+    "verbose",
     "task.checkpoint_every",
 )
 

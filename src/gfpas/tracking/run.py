@@ -105,7 +105,13 @@ def tracked_run(
     uri = tracking_uri(cfg)
     mlflow.set_tracking_uri(uri)
     client = MlflowClient(uri)
-    experiment_id = ensure_experiment(client, cfg.tracking.experiment, cfg.tracking.artifact_root)
+    experiment_id = ensure_experiment(
+        client,
+        cfg.tracking.experiment,
+        cfg.tracking.artifact_root,
+        cfg.task.name,
+        cfg.tracking.description,
+    )
     resume_tags = _take_over_from(client, state_dir) if state_dir is not None else {}
     commit, dirty = git_commit()
     all_tags = {

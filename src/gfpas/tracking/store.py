@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 from urllib.parse import urlparse
 
-from mlflow.tracking import MlflowClient
+if TYPE_CHECKING:
+    # Only an annotation here: the app imports this module for its root resolvers on every
+    # start, and MLflow takes half a second to import.
+    from mlflow.tracking import MlflowClient
 
 _PACKAGE_CHECKOUT_ROOT = Path(__file__).resolve().parents[3]
 
@@ -46,17 +50,67 @@ def absolute_tracking_uri(uri: str, base: str | Path) -> str:
     return uri
 
 
-def ensure_experiment(client: MlflowClient, name: str, artifact_root: str | Path) -> str:
-    """The id of experiment `name`, created with its artifacts under `artifact_root`."""
+# MLflow 3 opens an experiment on its GenAI landing page unless it is tagged with its kind;
+# this kind opens the runs table (the model-training view).
+EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
+EXPERIMENT_KIND = "custom_model_development"
+# The experiment's description, as the UI shows and edits it.
+DESCRIPTION_TAG = "mlflow.note.content"
+# What an experiment named after a plain task holds, when no `tracking.description` is given.
+TASK_DESCRIPTIONS = {
+    "collect": "Demonstrations: the expert drives seeded source episodes (train/val) and "
+    "target episodes (test); one run per dataset.",
+    "expert_eval": "The expert driver's crash-free rate and lane violations per km (the bar "
+    "the demonstrations must meet).",
+    "bc": "Paper Table 2: behavioural cloning of each network on the demonstrations, with "
+    "per-epoch losses and a closed-loop check.",
+    "evaluate": "Paper Table 2's driving columns: each policy driven closed-loop for seeded "
+    "episodes in the source and the target domain.",
+    "es_bench": "The gradient-free engine on its bench objectives (sphere, noisy quadratic).",
+    "search": "Architecture search from demonstrations (paper Sec. 3.2).",
+    "adapt": "Safe adaptation of a policy in the target domain (paper Sec. 3.3).",
+    "report": "The paper's tables and plots built from this store (one run per report).",
+}
+
+
+def default_description(name: str, task: str) -> str:
+    """What the experiment of a plain task holds, else a pointer to the command."""
+    if name == task and task in TASK_DESCRIPTIONS:
+        return TASK_DESCRIPTIONS[task]
+    return f"Runs of `python -m gfpas task={task}` logged to experiment {name}."
+
+
+def ensure_experiment(
+    client: MlflowClient, name: str, artifact_root: str | Path, task: str, description: str = ""
+) -> str:
+    """The id of experiment `name`, created with its artifacts under `artifact_root`, tagged
+    so the UI opens on its runs table and shows a description: `description` when given
+    (a study's config), else the task's default unless the experiment has one already (one
+    edited in the UI is kept).
+
+    The tags are set on an existing experiment too, so a store made before they existed (or
+    by hand) gets them.
+    """
     experiment = client.get_experiment_by_name(name)
-    if experiment is not None:
-        return experiment.experiment_id
-    location = (Path(artifact_root).resolve() / name).as_uri()
-    try:
-        return client.create_experiment(name, artifact_location=location)
-    except Exception:
-        # Two jobs of a parallel sweep may race to create it; the loser reads the winner's.
-        experiment = client.get_experiment_by_name(name)
-        if experiment is None:
-            raise
-        return experiment.experiment_id
+    if experiment is None:
+        location = (Path(artifact_root).resolve() / name).as_uri()
+        try:
+            experiment_id = client.create_experiment(name, artifact_location=location)
+        except Exception:
+            # Two jobs of a parallel sweep may race to create it; the loser reads the winner's.
+            experiment = client.get_experiment_by_name(name)
+            if experiment is None:
+                raise
+            experiment_id = experiment.experiment_id
+    else:
+        experiment_id = experiment.experiment_id
+    tags = experiment.tags if experiment is not None else {}
+    wanted = {EXPERIMENT_KIND_TAG: EXPERIMENT_KIND}
+    if description:
+        wanted[DESCRIPTION_TAG] = description
+    elif DESCRIPTION_TAG not in tags:
+        wanted[DESCRIPTION_TAG] = default_description(name, task)
+    for key, value in wanted.items():
+        if tags.get(key) != value:
+            client.set_experiment_tag(experiment_id, key, value)
+    return experiment_id

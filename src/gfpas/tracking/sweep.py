@@ -14,15 +14,19 @@ from typing import Any
 
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
-from mlflow.entities import RunStatus
-from mlflow.tracking import MlflowClient
+from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from gfpas.tracking.run import PARENT_RUN_FILE, tracking_uri
 from gfpas.tracking.store import ensure_experiment
+
+# Hydra builds this callback on every start (`python -m gfpas task=describe` too), and MLflow,
+# which gfpas.tracking.run imports, takes over a second to import: the hooks import it when a
+# multirun needs it.
 
 
 def _parent_file(config: DictConfig) -> Path:
+    from gfpas.tracking.run import PARENT_RUN_FILE
+
     return Path(config.hydra.sweep.dir) / PARENT_RUN_FILE
 
 
@@ -35,10 +39,18 @@ class MlflowSweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         if not config.tracking.enabled:
             return
+        from mlflow.tracking import MlflowClient
+
+        from gfpas.tracking.run import tracking_uri
+
         uri = tracking_uri(config)
         client = MlflowClient(uri)
         experiment_id = ensure_experiment(
-            client, config.tracking.experiment, config.tracking.artifact_root
+            client,
+            config.tracking.experiment,
+            config.tracking.artifact_root,
+            config.task.name,
+            config.tracking.description,
         )
         sweep_dir = Path(config.hydra.sweep.dir)
         overrides = " ".join(config.hydra.overrides.task)
@@ -59,14 +71,21 @@ class MlflowSweepCallback(Callback):
         )
 
     def on_job_end(self, config: DictConfig, job_return: JobReturn, **kwargs: Any) -> None:
+        if config.hydra.mode != RunMode.MULTIRUN:
+            return  # a single run has no parent run
         parent = _read_parent(config)
         if parent is not None and job_return.status == JobStatus.FAILED:
+            from mlflow.tracking import MlflowClient
+
             MlflowClient(parent["tracking_uri"]).set_terminated(parent["run_id"], "FAILED")
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         parent = _read_parent(config)
         if parent is None:
             return
+        from mlflow.entities import RunStatus
+        from mlflow.tracking import MlflowClient
+
         client = MlflowClient(parent["tracking_uri"])
         run = client.get_run(parent["run_id"])
         if run.info.status != RunStatus.to_string(RunStatus.RUNNING):

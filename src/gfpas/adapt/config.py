@@ -1,0 +1,44 @@
+"""The adaptation's convergence test and perturbation choice: `task.convergence` and
+`task.perturbation` of task=adapt.
+
+Plain types, apart from the torch and highway-env code that uses them
+(:mod:`gfpas.adapt.lifetime`, :mod:`gfpas.adapt.policy`), so that the config schema loads
+without either.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+
+@dataclass
+class ConvergenceConfig:
+    """Converged: the centre policy's mean reward % over its fixed episodes is at least
+    `level` − `tolerance` (the paper: 100 % of the reward). `window` is the number of recent
+    perturbed-policy episodes the logged `averaged_reward_pct` averages."""
+
+    level: float = 100.0
+    tolerance: float = 5.0
+    window: int = 20
+
+    def __post_init__(self) -> None:
+        if not 0 < self.level <= 100:
+            raise ValueError(f"task.convergence.level={self.level!r} is not allowed: in (0, 100]")
+        if self.tolerance < 0:
+            raise ValueError(
+                f"task.convergence.tolerance={self.tolerance!r} is not allowed: must be >= 0"
+            )
+        if self.window < 1:
+            raise ValueError(f"task.convergence.window={self.window!r} is not allowed: >= 1")
+
+
+class Perturbation(str, Enum):
+    """How the optimizer's coordinates map onto the policy's weights."""
+
+    # weights = θ0 + s ⊙ z, s the RMS of each weight's layer: z is in units of the layer's
+    # own scale, so one noise scale perturbs a 0.006-RMS and a 0.08-RMS layer alike
+    # (parameter-space noise, Plappert et al. 2018).
+    layer_relative = "layer_relative"
+    # weights = θ0 + z: the paper's raw Laplace(0, 0.07) on every weight.
+    absolute = "absolute"

@@ -1,0 +1,56 @@
+"""The search's controller and child-training configs: `task.controller` and `task.child` of
+task=search.
+
+Plain dataclasses, apart from the torch and Lightning code that uses them
+(:mod:`gfpas.search.controller`, :mod:`gfpas.search.children`), so that the config schema
+loads without either.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+
+class Decoding(str, Enum):
+    greedy = "greedy"
+    sample = "sample"
+
+
+@dataclass
+class ControllerConfig:
+    hidden: int = 10
+    layers: int = 3
+    # Weights start from Laplace(0, init_scale), the paper's initialisation.
+    init_scale: float = 0.07
+    decoding: Decoding = Decoding.greedy
+
+    def __post_init__(self) -> None:
+        self.decoding = Decoding(self.decoding)
+        for key in ("hidden", "layers"):
+            if getattr(self, key) < 1:
+                raise ValueError(
+                    f"task.controller.{key}={getattr(self, key)!r} is not allowed: must be >= 1"
+                )
+        if self.init_scale <= 0:
+            raise ValueError(
+                f"task.controller.init_scale={self.init_scale!r} is not allowed: must be > 0"
+            )
+
+
+@dataclass
+class ChildTrainingConfig:
+    epochs: int = 5
+    # Frames of the train / val splits a child sees (evenly spaced); null for all.
+    train_frames: int | None = 1000
+    val_frames: int | None = 400
+    batch_size: int = 64
+    lr: float = 1.0e-3
+
+    def __post_init__(self) -> None:
+        for key in ("epochs", "batch_size", "train_frames", "val_frames"):
+            value = getattr(self, key)
+            if value is not None and value < 1:
+                raise ValueError(f"task.child.{key}={value!r} is not allowed: must be >= 1")
+        if self.lr <= 0:
+            raise ValueError(f"task.child.lr={self.lr!r} is not allowed: must be > 0")

@@ -1,0 +1,289 @@
+"""The schema of every `task/` config: one dataclass per task, with its range checks.
+
+They live here, not beside each task's `run`, because the config schema
+(:mod:`gfpas.schema`) needs all of them on every start, `--help` and task=describe included,
+while the task modules import torch, Lightning, MLflow and highway-env. This module and what
+it imports load none of those, so starting stays fast; a task's module is imported only when
+that task runs (:func:`gfpas.tasks.run_task`).
+
+A check names its key as the task's own config would spell it (`task.epochs`); where a
+config is nested in another task's (bc's under `task.bc` of task=adapt),
+:func:`gfpas.schema.validate` names the key where it sits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+from omegaconf import MISSING
+
+from gfpas.adapt.config import ConvergenceConfig, Perturbation
+from gfpas.driving.domains import DomainConfig
+from gfpas.driving.noise_injection import ActionNoiseConfig
+from gfpas.search.config import ChildTrainingConfig, ControllerConfig
+
+
+class BenchObjective(str, Enum):
+    sphere = "sphere"
+    rosenbrock = "rosenbrock"
+    noisy_quadratic = "noisy_quadratic"
+
+
+@dataclass
+class EsBenchTaskConfig:
+    name: str = "es_bench"
+    objective: BenchObjective = BenchObjective.sphere
+    dim: int = "${preset.es_dim}"  # type: ignore[assignment]
+    iterations: int = "${preset.es_iterations}"  # type: ignore[assignment]
+    checkpoint_every: int = 10
+
+    def __post_init__(self) -> None:
+        self.objective = BenchObjective(self.objective)
+        for key in ("dim", "iterations", "checkpoint_every"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
+
+
+@dataclass
+class CollectTaskConfig:
+    name: str = "collect"
+    source: DomainConfig = field(default_factory=DomainConfig)
+    target: DomainConfig = field(default_factory=DomainConfig)
+    train_episodes: int = "${preset.collect_train_episodes}"  # type: ignore[assignment]
+    val_episodes: int = "${preset.collect_val_episodes}"  # type: ignore[assignment]
+    test_episodes: int = "${preset.collect_test_episodes}"  # type: ignore[assignment]
+    episode_s: float = "${preset.collect_episode_s}"  # type: ignore[assignment]
+    episodes_per_shard: int = 4
+    workers: int = 2
+    grid_samples: int = 4
+    # Noise injected into the executed action of train/val episodes; labels stay clean.
+    noise: ActionNoiseConfig = field(default_factory=ActionNoiseConfig)
+
+    def __post_init__(self) -> None:
+        for key in ("train_episodes", "val_episodes", "test_episodes"):
+            if getattr(self, key) < 0:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 0")
+        for key in ("episodes_per_shard", "workers"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
+        if self.episode_s <= 0:
+            raise ValueError(f"task.episode_s={self.episode_s!r} is not allowed: must be > 0")
+
+
+@dataclass
+class ExpertEvalTaskConfig:
+    name: str = "expert_eval"
+    episodes: int = "${preset.expert_eval_episodes}"  # type: ignore[assignment]
+    workers: int = 2
+    # The bar the issue sets: crash-free episodes and lane-violation events per km.
+    min_crash_free_pct: float = 95.0
+    max_lane_violations_per_km: float = 2.0
+
+    def __post_init__(self) -> None:
+        for key in ("episodes", "workers"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
+
+
+@dataclass
+class DescribeTaskConfig:
+    name: str = "describe"
+
+
+@dataclass
+class DaggerConfig:
+    """`task.dagger` of task=bc: rounds after the first training (0: none)."""
+
+    rounds: int = 0
+    # Source-domain episodes the policy drives per round, relabelled by the expert.
+    episodes: int = 8
+    # Further epochs of training on demonstrations + relabelled frames after each round.
+    epochs: int = 2
+
+    def __post_init__(self) -> None:
+        for key, low in (("rounds", 0), ("episodes", 1), ("epochs", 1)):
+            if getattr(self, key) < low:
+                raise ValueError(
+                    f"task.dagger.{key}={getattr(self, key)!r} is not allowed: must be >= {low}"
+                )
+
+
+@dataclass
+class BcTaskConfig:
+    name: str = "bc"
+    data: CollectTaskConfig = MISSING  # the collect config of the demonstrations it learns from
+    epochs: int = "${preset.bc_epochs}"  # type: ignore[assignment]
+    batch_size: int = 64
+    lr: float = 1.0e-3
+    num_workers: int = 0
+    # Closed-loop check after training: episodes driven by the network in `domain`.
+    eval_episodes: int = "${preset.bc_eval_episodes}"  # type: ignore[assignment]
+    # Optional DAgger rounds after the first `epochs` (off by default).
+    dagger: DaggerConfig = field(default_factory=DaggerConfig)
+
+    def __post_init__(self) -> None:
+        for key in ("epochs", "batch_size"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
+        if self.lr <= 0:
+            raise ValueError(f"task.lr={self.lr!r} is not allowed: must be > 0")
+        for key in ("num_workers", "eval_episodes"):
+            if getattr(self, key) < 0:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 0")
+
+
+# GIF frame delays are in hundredths of a second.
+MAX_GIF_FPS = 50
+
+
+@dataclass
+class EvaluateTaskConfig:
+    name: str = "evaluate"
+    # The behavioural cloning whose checkpoint is evaluated when `policy` is null.
+    bc: BcTaskConfig = MISSING
+    # A policy logged to MLflow (runs:/<run id>/policy, models:/<name>/<version>), or a
+    # BehaviouralCloning checkpoint: relative paths are looked up from the working directory,
+    # then from paths.root_dir. Null: bc's checkpoint of `model`.
+    policy: str | None = None
+    episodes: int = "${preset.evaluate_episodes}"  # type: ignore[assignment]
+    # How many of the episodes (the first ones) to record as GIFs; 0 records none.
+    gif_episodes: int = 1
+    gif_fps: int = 5
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise ValueError(f"task.episodes={self.episodes!r} is not allowed: must be >= 1")
+        if not 0 <= self.gif_episodes <= self.episodes:
+            raise ValueError(
+                f"task.gif_episodes={self.gif_episodes!r} is not allowed: must be >= 0 and <= "
+                f"task.episodes ({self.episodes})"
+            )
+        if not 1 <= self.gif_fps <= MAX_GIF_FPS:
+            raise ValueError(
+                f"task.gif_fps={self.gif_fps!r} is not allowed: must be in [1, {MAX_GIF_FPS}]"
+            )
+
+
+class Strategy(str, Enum):
+    es = "es"
+    random = "random"
+
+    def __str__(self) -> str:  # so `${task.strategy}` interpolates as "es", not "Strategy.es"
+        return self.value
+
+
+@dataclass
+class SearchTaskConfig:
+    name: str = "search"
+    data: CollectTaskConfig = MISSING
+    strategy: Strategy = Strategy.es
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    child: ChildTrainingConfig = field(default_factory=ChildTrainingConfig)
+    # Distinct children a run may use (trained, or found in the shared cache).
+    child_trainings: int = "${preset.search_child_trainings}"  # type: ignore[assignment]
+    # es: controller iterations; random: draws, as many as the ES's evaluations in this many
+    # iterations (penalised children included).
+    max_iterations: int = "${preset.search_iterations}"  # type: ignore[assignment]
+    start_depth: int = 1
+    # null: as deep as the search space allows.
+    max_depth: int | None = None
+    # A depth has converged when the best reward of its last `window` iterations beats the
+    # best before them by no more than `tolerance`.
+    window: int = 2
+    tolerance: float = 1.0e-4
+    # The best child is written to conf/model/<export_name>.yaml; null to skip.
+    export_name: str | None = None
+
+    def __post_init__(self) -> None:
+        self.strategy = Strategy(self.strategy)
+        for key in ("child_trainings", "max_iterations", "start_depth", "window"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
+        if self.max_depth is not None and self.max_depth < self.start_depth:
+            raise ValueError(
+                f"task.max_depth={self.max_depth!r} is not allowed: must be >= task.start_depth "
+                f"({self.start_depth}) or null"
+            )
+        if self.tolerance < 0:
+            raise ValueError(f"task.tolerance={self.tolerance!r} is not allowed: must be >= 0")
+
+
+# The domains task=adapt may reward a policy in (`task.reward_on`).
+REWARD_DOMAINS = ("source", "target")
+
+
+class Init(str, Enum):
+    demo = "demo"
+    random = "random"
+
+
+class Rollout(str, Enum):
+    lockstep = "lockstep"
+    one_at_a_time = "one_at_a_time"
+
+
+@dataclass
+class AdaptTaskConfig:
+    name: str = "adapt"
+    # The behavioural cloning a demo init starts from; its data's source/target domains are
+    # the domains the policy is rewarded in, and its test split (target) measures Table 4.
+    bc: BcTaskConfig = MISSING
+    init: Init = Init.demo
+    # The paper's reward settings: [target] (T), [source] (S), [source, target] (S+T).
+    reward_on: list[str] = field(default_factory=lambda: ["target"])
+    episodes_per_member: int = 1
+    # Episodes per reward domain the centre policy drives at every iteration (fixed seeds).
+    centre_episodes: int = "${preset.adapt_centre_episodes}"  # type: ignore[assignment]
+    # layer_relative: noise in units of each layer's weight RMS; absolute: the paper's raw
+    # noise on every weight (with optimizer=laplace: Laplace(0, 0.07)).
+    perturbation: Perturbation = Perturbation.layer_relative
+    # Seeded target-domain episodes driven before and after adaptation by every setting
+    # (Table 4's closed-loop columns); a test, not counted in the lifetime.
+    target_test_episodes: int = "${preset.adapt_centre_episodes}"  # type: ignore[assignment]
+    episode_s: float = "${preset.adapt_episode_s}"  # type: ignore[assignment]
+    iterations: int = "${preset.adapt_iterations}"  # type: ignore[assignment]
+    convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)
+    stop_at_convergence: bool = True
+    # lockstep: one batched forward per step for the population (evaluation.backend=process
+    # splits it across evaluation.workers processes); one_at_a_time: the reference.
+    rollout: Rollout = Rollout.lockstep
+    scene_condition: str = "rain_night"
+
+    def __post_init__(self) -> None:
+        self.init = Init(self.init)
+        self.rollout = Rollout(self.rollout)
+        self.perturbation = Perturbation(self.perturbation)
+        if not self.reward_on or any(d not in REWARD_DOMAINS for d in self.reward_on):
+            raise ValueError(
+                f"task.reward_on={list(self.reward_on)} is not allowed: a non-empty list drawn "
+                f"from {list(REWARD_DOMAINS)}"
+            )
+        for key in ("episodes_per_member", "centre_episodes", "iterations", "target_test_episodes"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: >= 1")
+        if self.episode_s <= 0:
+            raise ValueError(f"task.episode_s={self.episode_s!r} is not allowed: must be > 0")
+
+
+@dataclass
+class ReportTaskConfig:
+    name: str = "report"
+    output_dir: str = "${paths.root_dir}/docs/report/${preset.name}"
+    # Episodes averaged in the reward-per-episode plot (paper Fig. 4).
+    reward_window: int = 10
+
+
+# task.name → its schema, registered as `schema/<name>` (each conf/task/<name>.yaml names it);
+# also the tasks `python -m gfpas task=<name>` can run.
+TASK_CONFIGS: dict[str, type] = {
+    "es_bench": EsBenchTaskConfig,
+    "collect": CollectTaskConfig,
+    "expert_eval": ExpertEvalTaskConfig,
+    "describe": DescribeTaskConfig,
+    "bc": BcTaskConfig,
+    "search": SearchTaskConfig,
+    "adapt": AdaptTaskConfig,
+    "evaluate": EvaluateTaskConfig,
+    "report": ReportTaskConfig,
+}
