@@ -45,6 +45,8 @@ format: install ## Apply ruff's fixes and format
 	$(VENV)/bin/ruff format .
 
 ui: install ## MLflow UI over the project's store, on http://127.0.0.1:5000
+	@echo "Runs tables: http://127.0.0.1:5000/#/experiments?workflowType=machine_learning" \
+		"(or pick 'Model training' at the top left once; the browser keeps it)"
 	$(VENV)/bin/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/mlflow.db \
 		--default-artifact-root $(CURDIR)/mlartifacts --host 127.0.0.1 --port 5000
 

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import cv2
+from mlflow.tracking import MlflowClient
 
 from gfpas.report.table import Table, latex_escape
 
@@ -69,6 +70,24 @@ def test_the_smoke_pipeline_reports_every_table_and_plot(tmp_path):
     assert (out / "tables.tex").read_text().count(r"\begin{tabular}") == len(TITLES)
     # The searched architectures were exported as model configs.
     assert (tmp_path / "conf" / "model" / "searched_small_es.yaml").exists()
+
+    # In the store, as the UI shows it: every experiment opens on its runs table, described;
+    # the report is the artifacts of a report run; the study's policies are registered models.
+    store = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    experiments = {e.name: e for e in store.search_experiments()}
+    studies = {"collect", "bc", "evaluate", "four_case", "adapt_settings", "report"}
+    assert studies <= set(experiments)
+    for experiment in experiments.values():
+        assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"
+        assert experiment.tags["mlflow.note.content"]
+    assert experiments["four_case"].tags["mlflow.note.content"].startswith("Paper Table 3")
+    (report_run,) = store.search_runs([experiments["report"].experiment_id])
+    logged = {a.path for a in store.list_artifacts(report_run.info.run_id, "report")}
+    assert {f"report/{name}" for name in ("report.md", "tables.tex", *PLOTS)} <= logged
+    registered = {m.name for m in store.search_registered_models()}
+    assert {"bojarski-bc", "small-bc", "large-bc", "large-adapted-T", "large-adapted-S+T"} <= (
+        registered
+    )
 
 
 def test_a_finished_stage_is_reused_not_rerun(run_cli, store):

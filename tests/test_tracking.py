@@ -205,3 +205,14 @@ def test_a_step_shared_by_namespaces_with_different_axes_is_refused():
         log_metrics({"evaluate/km": 1.0}, step=0)
     # es/ and adapt/ both count optimizer iterations: one call may carry both.
     log_metrics({"es/step_size": 0.1, "adapt/reward_pct": 2.0}, step=3)
+
+
+def test_output_is_quiet_by_default_and_verbose_shows_the_libraries(run_cli):
+    args = ["task=bc", "model=tiny", "preset=smoke", "task.eval_episodes=0"]
+    quiet = run_cli(*args)
+    printed = quiet.stdout + quiet.stderr
+    assert "bc tiny epochs 2/2" in printed  # gfpas' own progress line, one per epoch
+    for chatter in ("GPU available", "litlogger", "it/s]", "Pickle", "Successfully registered"):
+        assert chatter not in printed, chatter
+    loud = run_cli(*args, "verbose=true")
+    assert "GPU available" in loud.stdout + loud.stderr

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from mlflow.data.dataset_source_registry import resolve_dataset_source
 from mlflow.data.meta_dataset import MetaDataset
+from mlflow.exceptions import MlflowException
 from mlflow.models import ModelSignature
 from mlflow.types import ColSpec, Schema, TensorSpec
 from omegaconf import DictConfig
@@ -102,20 +103,27 @@ def log_policy(
             f"lightning=={L.__version__}",
             f"gfpas=={gfpas.__version__}",
         ],
-        registered_model_name=registered_name,
     )
-    if version_tags and info.registered_model_version is not None:
-        client = mlflow.MlflowClient()
-        for key, value in version_tags.items():
-            client.set_model_version_tag(
-                registered_name, str(info.registered_model_version), key, value
-            )
+    # Registered through the client: mlflow's fluent registration prints to stderr on its own.
+    client = mlflow.MlflowClient()
+    try:
+        client.create_registered_model(registered_name)
+    except MlflowException as error:
+        if error.error_code != "RESOURCE_ALREADY_EXISTS":
+            raise
+    version = client.create_model_version(
+        registered_name,
+        source=info.model_uri,
+        run_id=run.info.run_id,
+        tags=dict(version_tags or {}),
+        model_id=info.model_id,
+    )
     log.info(
         "logged the policy as runs:/%s/%s, registered as %s version %s",
         run.info.run_id,
         POLICY_ARTIFACT,
         registered_name,
-        info.registered_model_version,
+        version.version,
     )
     return f"runs:/{run.info.run_id}/{POLICY_ARTIFACT}"
 
