@@ -2,21 +2,30 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, has_converged
 from gfpas.adapt.loop import AdaptPlan, adapt, episode_jobs
 from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
 from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
+from gfpas.driving.dataset import LABELS
 from gfpas.driving.domains import DomainConfig
+from gfpas.driving.env import as_domain
 from gfpas.driving.rollout import Episode
 from gfpas.driving.safety import SafetyCounters
+from gfpas.driving.scenes import stalled_car_frame
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.config import OptimizerConfig
 from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.models.cloning import BehaviouralCloning
+from gfpas.models.closed_loop import drive_policy
+from gfpas.models.data import DemoDataModule
 from gfpas.tasks import bc, run_task
+from gfpas.tasks.collect import ensure_dataset
 
 ADAPT = [
     "task=adapt",
@@ -241,8 +250,30 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
     )
     crashes = store.get_metric_history(run.info.run_id, "adapt/cumulative_crashes")
     assert max(m.value for m in crashes) == metrics["adapt/total_crashes"]
-    for when in ("initial", "final"):
-        assert f"adapt/{when}_test_total_mse" in metrics and f"adapt/{when}_scene_brake" in metrics
+    # Tables 4 and 5, recomputed: before adaptation from the BC checkpoint, after from the
+    # saved policy, both on the same target test split, braking scene and target episodes.
+    cfg = make_cfg(*ADAPT)
+    root = ensure_dataset(cfg.task.bc.data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
+    test = DemoDataModule(root, batch_size=256).test_dataloader()
+    target = OmegaConf.to_container(cfg.task.bc.data.target, resolve=True)
+    target = as_domain({**target, "episode_s": cfg.task.episode_s})
+    scene = stalled_car_frame(target, cfg.task.scene_condition)
+    initial = BehaviouralCloning.load_from_checkpoint(bc_dir / "last.ckpt", weights_only=True)
+    for when, policy in (("initial", initial), ("final", adapted)):
+        for name, loss in policy.split_losses(test).items():
+            assert metrics[f"adapt/{when}_test_{name}_mse"] == pytest.approx(loss), (when, name)
+        family = PolicyFamily(policy)
+        prediction = family.act(family.flat()[None], scene[None])[0]
+        for index, label in enumerate(LABELS):
+            assert metrics[f"adapt/{when}_scene_{label}"] == pytest.approx(prediction[index])
+        driven = drive_policy(policy, target, cfg.task.target_test_episodes, cfg.seed).metrics
+        assert metrics[f"adapt/{when}_target_reward_pct"] == pytest.approx(driven["reward_pct"])
+    # Table 4's BC column is Table 2's test loss of the same checkpoint, on the same split.
+    trained = json.loads((bc_dir / bc.RESULT_FILE).read_text())
+    assert metrics["adapt/initial_test_total_mse"] == pytest.approx(
+        trained["bc/test_total_mse"], rel=1e-5
+    )
+    assert metrics["adapt/final_test_total_mse"] != metrics["adapt/initial_test_total_mse"]
 
 
 def test_random_init_needs_no_behavioural_cloning(make_cfg, tmp_path):
@@ -279,6 +310,12 @@ def test_adapt_config_errors_name_the_key(make_cfg):
 
     with pytest.raises(ValueError, match=r"task\.reward_on=\['moon'\]"):
         validate(make_cfg(*ADAPT, "task.reward_on=[moon]"))
+    # The process backend drives in lockstep: it refuses the reference rollout, not ignores it.
+    reference = [*ADAPT, "task.rollout=one_at_a_time"]
+    with pytest.raises(ValueError, match=r"task\.rollout=one_at_a_time is not allowed with "):
+        validate(make_cfg(*reference, "evaluation.backend=process"))
+    validate(make_cfg(*reference, "evaluation.backend=serial"))
+    validate(make_cfg(*ADAPT, "evaluation.backend=process"))
 
 
 def test_study_experiments_compose(make_cfg):

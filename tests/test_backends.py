@@ -1,7 +1,12 @@
 from __future__ import annotations
 
-import numpy as np
+from pathlib import Path
 
+import numpy as np
+import pytest
+
+import gfpas.tasks
+from gfpas import schema
 from gfpas.es import (
     GradientFreeOptimizer,
     OptimizerConfig,
@@ -10,6 +15,7 @@ from gfpas.es import (
     objectives,
     optimize,
 )
+from gfpas.tasks import run_task
 
 
 def test_process_backend_gives_the_same_result_as_serial():
@@ -33,3 +39,60 @@ def test_process_backend_returns_values_in_member_order():
         values = backend.evaluate(objectives.sphere, population)
     expected = [objectives.sphere(population.candidate(j)) for j in range(len(population))]
     assert values.tolist() == expected
+
+
+# task=es_bench and task=adapt evaluate a population: on the process backend as on serial.
+# Each run in a state directory of its own: the backend is not part of a run's identity, so a
+# second run in the first's directory would resume its finished state, not compute anything.
+BACKEND_TASKS = {
+    "es_bench": ["task=es_bench", "preset=smoke"],
+    "adapt": ["task=adapt", "preset=smoke", "model=tiny", "optimizer.population=2",
+              "task.init=random", "task.stop_at_convergence=false"],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("task", sorted(BACKEND_TASKS))
+def test_a_population_task_gives_the_same_result_on_either_backend(make_cfg, tmp_path, task):
+    results = {}
+    for backend in ("serial", "process"):
+        cfg = make_cfg(
+            *BACKEND_TASKS[task],
+            f"evaluation.backend={backend}",
+            "evaluation.workers=2",
+            "tracking.enabled=false",
+            f"paths.state_dir={tmp_path}/{backend}",
+        )
+        schema.validate(cfg)
+        results[backend] = run_task(cfg)
+    serial, process = results["serial"], results["process"]
+    if task == "es_bench":
+        for key in ("es_bench/initial_value", "es_bench/final_value"):
+            assert process[key] == serial[key]
+        assert serial["es_bench/final_value"] > serial["es_bench/initial_value"]  # maximised
+        return
+    # Rewards and counted events are identical. Distances agree to the float32 rounding of
+    # the actions: a worker batches its share of the population, serial all of it.
+    lives = serial["lifetime"], process["lifetime"]
+    for counters in ("counters", "centre_counters"):
+        distances = [life[counters].pop("distance_m") for life in lives]
+        assert distances[1] == pytest.approx(distances[0], rel=1e-6)
+    assert lives[1] == lives[0]
+    assert lives[0]["counters"]["episodes"] > 0
+
+
+def test_the_search_is_unchanged_by_the_backend(make_cfg):
+    # task=search does not read evaluation.backend: its children train one after another.
+    search = ["task=search", "preset=smoke", "search_space=tiny", "optimizer.population=2",
+              "task.child_trainings=3", "tracking.enabled=false"]  # fmt: skip
+    # One state directory, started over: the second search finds every child in the cache.
+    serial = run_task(make_cfg(*search, "evaluation.backend=serial"))
+    process = run_task(make_cfg(*search, "evaluation.backend=process", "resume=false"))
+    assert process["decisions"] == serial["decisions"]
+    assert process["best_arch"] == serial["best_arch"]
+
+
+def test_only_the_population_tasks_read_the_backend():
+    # The README says which tasks evaluation.backend affects: these two, no other.
+    tasks = Path(gfpas.tasks.__file__).parent
+    readers = {p.stem for p in tasks.glob("*.py") if "cfg.evaluation" in p.read_text()}
+    assert readers == {"es_bench", "adapt"}

@@ -2,20 +2,29 @@
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import os
+import re
 import subprocess
 import sys
+from enum import Enum
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
+from hydra import compose, initialize_config_dir
+from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import ConfigCompositionException
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, ValidationError
 
 import gfpas.app
 from gfpas import schema
 from gfpas.__main__ import _multirun_flag_last
+from gfpas.tasks.configs import BcTaskConfig
 
 CONF = Path(gfpas.app.CONF_DIR)
 
@@ -40,11 +49,52 @@ def test_every_task_composes_and_validates(make_cfg, task):
     assert typed.task.name == task
 
 
+# The jobs each experiment's sweep (hydra.sweeper.params) is meant to run: every combination
+# of these values of these keys, as composed. An experiment without a sweep is one job.
+SWEEP_JOBS: dict[str, dict[str, list[Any]]] = {
+    "adapt_settings": {"task.reward_on": [["source"], ["target"], ["source", "target"]]},
+    "es_noise_compare": {
+        "optimizer.noise": ["laplace", "gaussian", "rademacher"],
+        "optimizer.estimator": ["spsa", "es"],
+        "task.objective": ["sphere", "noisy_quadratic"],
+    },
+    "four_case": {"model.name": ["bojarski", "large"], "task.init": ["random", "demo"]},
+    "noise_ablation": {
+        "optimizer.noise": ["laplace", "gaussian"],
+        "optimizer.estimator": ["es", "spsa"],
+        "optimizer.scale": [0.05, 0.1],
+    },
+    "search_large": {},
+    "search_small": {},
+}
+
+
+def _composed_value(cfg: DictConfig, key: str) -> Any:
+    value = OmegaConf.select(cfg, key)
+    if isinstance(value, Enum):
+        return value.value
+    return OmegaConf.to_container(value) if isinstance(value, ListConfig) else value
+
+
 @pytest.mark.parametrize("experiment", options("experiment"))
-def test_every_experiment_composes_with_its_sweep(make_cfg, experiment):
-    cfg = make_cfg(f"+experiment={experiment}", "preset=smoke")
-    schema.validate(cfg)
-    assert cfg.tracking.experiment == experiment
+def test_every_experiment_composes_with_its_sweep(make_cfg, tmp_path, experiment):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        overrides = [f"+experiment={experiment}", f"paths.root_dir={tmp_path}"]
+        with_hydra = compose(config_name="config", overrides=overrides, return_hydra_config=True)
+    params = with_hydra.hydra.sweeper.params or {}
+    # Split into jobs as `-m` does: Hydra's basic sweeper on "key=values" overrides.
+    parsed = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
+    (jobs,) = BasicSweeper.split_arguments(parsed, max_batch_size=None)
+    intended = SWEEP_JOBS[experiment]
+    composed = []
+    for job in jobs:
+        cfg = make_cfg(f"+experiment={experiment}", "preset=smoke", *job)
+        schema.validate(cfg)
+        assert cfg.tracking.experiment == experiment
+        composed.append({key: _composed_value(cfg, key) for key in intended})
+    combinations = itertools.product(*intended.values())
+    expected = [dict(zip(intended, values, strict=True)) for values in combinations]
+    assert sorted(composed, key=repr) == sorted(expected, key=repr)
 
 
 def test_presets_scale_the_task(make_cfg):
@@ -67,7 +117,7 @@ def test_unknown_optimizer_lists_the_choices(make_cfg):
     for choice in ("gaussian", "laplace", "rademacher"):
         assert choice in text
     listed = text.split("Available options in 'optimizer':")[1].split("Config search path")[0]
-    assert listed.split() == ["gaussian", "laplace", "laplace_layer", "rademacher"]
+    assert listed.split() == ["gaussian", "laplace", "laplace_layer", "rademacher", "search"]
 
 
 def test_misspelt_key_is_named(make_cfg):
@@ -141,6 +191,93 @@ def test_the_cli_names_the_key_of_a_bad_value(run_cli):
     result = run_cli("task=search", "task.child.epochs=0", check=False)
     assert result.returncode != 0
     assert "task.child.epochs=0 is not allowed: must be >= 1" in result.stderr
+
+
+# Values that passed composition and failed later (a ZeroDivisionError, torch's error after
+# the data was collected, a worker's, iteration 0's) or never (a negative parameter count).
+# The message names the key of the last override, then says what is allowed.
+@pytest.mark.parametrize(
+    ("overrides", "allowed"),
+    [
+        (["model.conv.0.stride_height=0"], "must be an integer >= 1"),
+        (["model.conv.1.stride_width=0"], "must be an integer >= 1"),
+        (["model.conv.0.filter_height=0"], "must be an integer >= 1"),
+        (["model.conv.2.filter_width=-1"], "must be an integer >= 1"),
+        (["model.conv.0.filters=0"], "must be an integer >= 1"),
+        (["model.conv.0.filters=-4"], "must be an integer >= 1"),
+        (["model.conv.0.max_pool=0"], "must be an integer >= 1 (1: no pooling)"),
+        (["model.conv.1.dropout_keep=2"], "must be a keep probability in (0, 1]"),
+        (["model.fc.0.units=0"], "must be an integer >= 1"),
+        (["model.fc.1.dropout_keep=0"], "must be a keep probability in (0, 1]"),
+        (["model.outputs=0"], "must be >= 1"),
+        # The head alone: a linear map of the pixels, not a network.
+        (["model.fc=[]", "model.conv=[]"], "give the model at least one conv or fc layer"),
+        (["seed=-1"], "must be in [0, 4294967295]"),
+        (["seed=4294967296"], "must be in [0, 4294967295]"),
+        (["domain.road_settings.highway.lanes=0"], "lanes must be an integer >= 1"),
+        (["domain.road_settings.rural.vehicles=-1"], "vehicles must be an integer >= 0"),
+        (["domain.road_settings.highway.spacing_m=0"], "must be a finite number > 0"),
+        (["domain.road_settings.highway.target_speed=nan"], "must be a finite number > 0"),
+        (["domain.road_settings.rural.marking_tolerance_m=-0.1"], "a finite number >= 0"),
+        (["domain.max_straddle_s=0"], "must be a finite number > 0"),
+        (["domain.off_road_margin_m=inf"], "must be a finite number >= 0"),
+        (["domain.simulation_frequency=0"], "a positive multiple of policy_frequency"),
+        # A road setting of a domain nested in a task's config is named where it sits.
+        (["task=collect", "task.source.road_settings.highway.lanes=0"], "an integer >= 1"),
+        (["task=adapt", "task.bc.data.target.road_settings.rural.vehicles=-1"], "an integer"),
+        (["optimizer.weight_decay=inf"], "weight_decay must be a finite number >= 0"),
+        (["optimizer.A=inf"], "A must be a finite number >= 0"),
+        (["optimizer.adam_eps=inf"], "adam_eps must be a finite number > 0"),
+    ],
+)
+def test_a_value_no_run_can_use_is_refused_at_composition(make_cfg, overrides, allowed):
+    cfg = make_cfg(*overrides)
+    with pytest.raises(ValueError) as error:
+        schema.validate(cfg)
+    message = str(error.value)
+    key = overrides[-1].split("=", 1)[0]
+    assert re.match(rf"{re.escape(key)}=\S+ is not allowed\b.*: .*{re.escape(allowed)}", message)
+
+
+def _error_text(result: subprocess.CompletedProcess) -> str:
+    """What the CLI printed for a composition error, without Hydra's closing hint."""
+    return result.stderr.split("Set the environment variable HYDRA_FULL_ERROR")[0].rstrip()
+
+
+def test_a_misspelt_key_lists_the_valid_keys(run_cli):
+    result = run_cli("task=bc", "task.epoch=3", check=False)
+    assert result.returncode != 0
+    text = _error_text(result)
+    assert "Key 'epoch' not in 'BcTaskConfig'" in text
+    fields = ", ".join(f.name for f in dataclasses.fields(BcTaskConfig))
+    assert text.endswith(f"valid keys: {fields}"), text
+
+
+def test_a_misspelt_key_in_a_config_file_lists_the_valid_keys(run_cli, tmp_path):
+    # A model config under the project root (as a search exports one), with a typo.
+    model = tmp_path / "conf" / "model" / "typo.yaml"
+    model.parent.mkdir(parents=True)
+    model.write_text("defaults:\n  - /schema/model@_here_\n  - _self_\n\nname: typo\nconvs: []\n")
+    result = run_cli("model=typo", check=False)
+    assert result.returncode != 0
+    text = _error_text(result)
+    assert "In 'model/typo'" in text and "Key 'convs' not in 'ModelConfig'" in text
+    assert text.endswith("valid keys: name, search_space, conv, fc, outputs"), text
+
+
+@pytest.mark.parametrize(
+    ("override", "valid"),
+    [
+        ("optimizer.scal=0.1", "noise, scale, estimator, population, c, gamma"),
+        ("model.conv.0.filter=3", "filter_height, filter_width, stride_height, stride_width"),
+        ("domain.road_settings.highwy.lanes=3", "highway, rural"),
+    ],
+)
+def test_a_misspelt_override_lists_the_keys_of_its_node(make_cfg, override, valid):
+    with pytest.raises(ConfigCompositionException) as error:
+        make_cfg(override)
+    # Hydra prints the error, then its cause: the cause ends with the list.
+    assert re.search(rf"\n    valid keys: {re.escape(valid)}(, \w+)*$", str(error.value.__cause__))
 
 
 # What `python -m gfpas` loads on every start, whatever the task: each costs seconds to import

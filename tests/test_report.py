@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import cv2
+from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
-from gfpas.report.table import Table, latex_escape
+from gfpas.pipeline import STAGES
+from gfpas.report import figures
+from gfpas.report.runs import RESUMED_FROM, metric_history, resume_chain
+from gfpas.report.table import Table, fmt, latex_escape
+from gfpas.tasks import run_task
 
 TITLES = (
     "Table 2",
@@ -68,13 +75,17 @@ def test_the_smoke_pipeline_reports_every_table_and_plot(tmp_path):
         image = cv2.imread(str(out / plot))
         assert image is not None and image.shape[0] > 100 and f"]({plot})" in report
     assert (out / "tables.tex").read_text().count(r"\begin{tabular}") == len(TITLES)
+    # The pipeline timed each stage into the report's directory (what the README points to).
+    timings = (out / "timings.md").read_text()
+    assert timings.count(" | done |") == len(STAGES) and "Total:" in timings
     # The searched architectures were exported as model configs.
     assert (tmp_path / "conf" / "model" / "searched_small_es.yaml").exists()
 
     # In the store, as the UI shows it: every experiment opens on its runs table, described;
     # the report is the artifacts of a report run; the study's policies are registered models.
     store = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
-    experiments = {e.name: e for e in store.search_experiments()}
+    # (MLflow's own empty "Default" experiment is not gfpas'.)
+    experiments = {e.name: e for e in store.search_experiments() if e.name != "Default"}
     studies = {"collect", "bc", "evaluate", "four_case", "adapt_settings", "report"}
     assert studies <= set(experiments)
     for experiment in experiments.values():
@@ -117,3 +128,119 @@ def test_a_missing_paper_file_leaves_the_papers_columns_empty(tmp_path, caplog):
 
     assert paper_results(tmp_path / "nowhere.yaml") == {}
     assert "paths.paper_results" in caplog.text
+
+
+# The cheapest run whose history the report reads (the search table's "best after N" and the
+# search-vs-random plot): a random search of six child trainings.
+SEARCH = ["task=search", "preset=smoke", "search_space=tiny", "task.strategy=random",
+          "task.child_trainings=6"]  # fmt: skip
+# Runs it, SIGKILLed inside its fourth child training: three trainings are recorded.
+SEARCH_KILLER = """
+import os, signal, sys
+import lightning
+
+fit = lightning.Trainer.fit
+fits = []
+
+def fit_then_die(self, *args, **kwargs):
+    fits.append(1)
+    if len(fits) == 4:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return fit(self, *args, **kwargs)
+
+lightning.Trainer.fit = fit_then_die
+from gfpas.app import main
+sys.argv[1:] = {args!r}
+main()
+"""
+
+
+def test_a_history_is_merged_over_the_resume_chain_back_to_a_fresh_start(store):
+    experiment = store.create_experiment("chain")
+
+    def make_run(values: dict[int, float], after: str | None, resume: bool, status: str) -> Run:
+        tags = {RESUMED_FROM: after} if after else {}
+        run_id = store.create_run(experiment, tags=tags).info.run_id
+        store.log_param(run_id, "resume", str(resume))  # as a run logs its config
+        for step, value in values.items():
+            store.log_metric(run_id, "m", value, step=step)
+        store.set_terminated(run_id, status)
+        return store.get_run(run_id)
+
+    before = make_run({0: 9.0, 3: 9.0}, None, True, "FINISHED")
+    fresh = make_run({0: 1.0, 1: 2.0}, before.info.run_id, False, "KILLED")  # resume=false
+    resumed = make_run({1: 3.0, 2: 4.0}, fresh.info.run_id, True, "FAILED")  # re-logs step 1
+    rerun = make_run({}, resumed.info.run_id, True, "FINISHED")
+    assert [r.info.run_id for r in resume_chain(store, rerun)] == [
+        r.info.run_id for r in (fresh, resumed, rerun)
+    ]
+    assert metric_history(store, rerun, "m") == ([0, 1, 2], [1.0, 3.0, 4.0])
+    # A predecessor the store does not hold ends the chain.
+    orphan = make_run({5: 1.0}, "0" * 32, True, "FINISHED")
+    assert metric_history(store, orphan, "m") == ([5], [1.0])
+
+
+def logged(store: MlflowClient, run_id: str, key: str) -> dict[int, float]:
+    history = sorted(store.get_metric_history(run_id, key), key=lambda m: (m.step, m.timestamp))
+    return {m.step: m.value for m in history}
+
+
+def test_the_report_reads_a_resumed_runs_whole_history(
+    tmp_path, run_cli, store, make_cfg, monkeypatch
+):
+    env = {**os.environ, "GFPAS_ROOT": str(tmp_path)}
+    env.pop("MLFLOW_TRACKING_URI", None)
+    script = SEARCH_KILLER.format(args=SEARCH)
+    killed = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env,
+                            capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert killed.returncode == -signal.SIGKILL, killed.stderr[-3000:]
+    run_cli(*SEARCH)  # resumes the killed run's state
+    run_cli(*SEARCH)  # restarted over the finished state: it trains and logs no step
+    experiment = store.get_experiment_by_name("search").experiment_id
+    runs = store.search_runs([experiment], order_by=["attributes.start_time ASC"])
+    first, resumed, restarted = runs
+    assert [r.info.status for r in runs] == ["KILLED", "FINISHED", "FINISHED"]
+    assert resumed.data.tags[RESUMED_FROM] == first.info.run_id
+    assert restarted.data.tags[RESUMED_FROM] == resumed.info.run_id
+    key = "search/training_best_reward"
+    parts = [logged(store, r.info.run_id, key) for r in runs]
+    # The history is split: no run holds all of it, the newest none of it.
+    assert (list(parts[0]), list(parts[1]), parts[2]) == ([1, 2, 3], [4, 5, 6], {})
+    whole = {step: value for part in parts for step, value in part.items()}
+
+    plotted = {}
+    line_plot = figures.line_plot
+
+    def recording_plot(panels, xlabel, path, title=""):
+        plotted[path.name] = dict(panels)
+        return line_plot(panels, xlabel, path, title)
+
+    monkeypatch.setattr(figures, "line_plot", recording_plot)
+    report = Path(run_task(make_cfg("task=report", "preset=smoke"))["report"]).read_text()
+    budget = restarted.data.params["reward.param_budget"]
+    series = plotted["search_vs_random.png"]["best reward so far"]
+    assert {label: (list(x), list(y)) for label, (x, y) in series.items()} == {
+        f"random (tiny, budget {budget})": (sorted(whole), [whole[s] for s in sorted(whole)])
+    }
+    # The table's row: the newest run's final figures, and "best after N" from the history
+    # its chain holds (N = its trainings, the only strategy of its pair here).
+    m = restarted.data.metrics
+    assert {k: m[k] for k in m if k.startswith("search/final_")} == {
+        k: v for k, v in resumed.data.metrics.items() if k.startswith("search/final_")
+    }
+    trainings = int(m["search/final_child_trainings"])
+    assert trainings == 6 and whole[trainings] == m["search/final_best_reward"]
+    table = report.split("### Architecture search vs random search")[1].split("###")[0]
+    (row,) = [line for line in table.splitlines() if line.startswith("| tiny |")]
+    assert [cell.strip() for cell in row.strip("|").split("|")] == [
+        "tiny",
+        budget,
+        "random",
+        fmt(m["search/final_best_reward"], ".5f"),
+        fmt(m["search/final_best_r1"], ".5f"),
+        fmt(m["search/final_best_params"], ",.0f"),
+        str(trainings),
+        fmt(whole[trainings], ".5f"),
+        f"`{restarted.data.tags['gfpas.search.best_arch']}`",
+        f"`{restarted.info.run_id[:8]}`",
+    ]

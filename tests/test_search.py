@@ -12,16 +12,23 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 import gfpas.app
+from gfpas.es.config import FitnessShaping, OptimizerConfig
+from gfpas.es.engine import GradientFreeOptimizer
+from gfpas.es.estimators import shape_fitness
 from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
 from gfpas.models.data import DemoDataModule, channel_statistics
 from gfpas.models.space import SearchSpace
 from gfpas.search import grammar
 from gfpas.search.children import ChildTrainer, ChildTrainingConfig
-from gfpas.search.controller import Controller, ControllerConfig, Decoding
+from gfpas.search.controller import Controller, ControllerConfig, Decoding, lstm_step
 from gfpas.search.evaluate import ChildEvaluator
+from gfpas.search.loop import mutate
 from gfpas.search.reward import RewardConfig, reward
+from gfpas.search.surrogate import SurrogateEvaluator
+from gfpas.search.tally import Tally
 from gfpas.tasks import run_task
 from gfpas.tasks.collect import ensure_dataset
+from gfpas.tasks.search import run_strategy
 
 SEARCH = ["task=search", "preset=smoke", "search_space=tiny", "optimizer.population=2"]
 
@@ -170,11 +177,23 @@ def test_penalised_children_are_recorded_not_trained(demos, tmp_path, monkeypatc
 
 
 def test_a_tiny_search_improves_on_its_first_iterate(make_cfg, store, tmp_path):
-    result = run_task(make_cfg(*SEARCH, "task.child_trainings=10", "task.export_name=found"))
+    # window=2: in the 6 iterations of preset=smoke the ES grows past depth 1, where the local
+    # search of the default window (5) rarely beats a lucky first child of 1-epoch training.
+    overrides = ["task.child_trainings=10", "task.export_name=found", "task.window=2"]
+    result = run_task(make_cfg(*SEARCH, *overrides))
     run = store.get_run(result["run_id"])
     history = store.get_metric_history(run.info.run_id, "search_iteration/reward")
-    rewards = [m.value for m in history]
-    assert result["best_reward"] > rewards[0]
+    rewards = [m.value for m in sorted(history, key=lambda m: m.step)]
+    # The first iterate's child against the children first trained after its iteration (what
+    # moving the controller found), strictly: the best over all children includes the first.
+    used = store.get_metric_history(run.info.run_id, "search_iteration/child_trainings")
+    by_the_first = int(min(used, key=lambda m: m.step).value)
+    trained = json.loads(
+        Path(store.download_artifacts(run.info.run_id, "search/trainings.json")).read_text()
+    )
+    later = [t["reward"] for t in trained[by_the_first:]]
+    assert later and max(later) > rewards[0]
+    assert result["best_reward"] == max(t["reward"] for t in trained)
     assert result["child_trainings"] >= 10
     assert run.data.metrics["search/final_child_trainings"] == result["child_trainings"]
     trainings = store.get_metric_history(run.info.run_id, "search/training_best_reward")
@@ -193,10 +212,14 @@ def test_a_tiny_search_improves_on_its_first_iterate(make_cfg, store, tmp_path):
     assert ArchSpec.from_dict(OmegaConf.to_container(exported)).canonical() == result["best_arch"]
 
 
-def test_the_exported_model_is_usable_by_name(run_cli, tmp_path):
-    run_cli(*SEARCH, "task.child_trainings=2", "task.export_name=found", "tracking.enabled=false")
-    out = run_cli("task=describe", "model=found", "search_space=tiny")
-    assert "total" in out.stdout + out.stderr
+def test_the_exported_model_is_usable_by_name(make_cfg, run_cli):
+    overrides = ["task.child_trainings=2", "task.export_name=found", "tracking.enabled=false"]
+    found = run_task(make_cfg(*SEARCH, *overrides))
+    # A new process loads it by name: the search's best child, with its parameter count.
+    lines = run_cli("task=describe", "model=found", "search_space=tiny").stdout.splitlines()
+    assert f"model=found  {found['best_arch']}" in lines
+    (total,) = [line.split() for line in lines if line.startswith("total")]
+    assert total == ["total", f"{found['best_params']:,}"]
 
 
 def test_growth_adds_a_layer_when_a_depth_converges(make_cfg):
@@ -215,13 +238,22 @@ def test_growth_adds_a_layer_when_a_depth_converges(make_cfg):
 
 
 def test_random_search_uses_the_same_budget(make_cfg, store):
-    result = run_task(make_cfg(*SEARCH, "task.strategy=random", "task.child_trainings=4"))
-    assert result["child_trainings"] == 4
-    run = store.get_run(result["run_id"])
-    assert run.data.tags["gfpas.search.strategy"] == "random"
+    used = {}
+    for strategy in ("es", "random"):
+        result = run_task(make_cfg(*SEARCH, f"task.strategy={strategy}", "task.child_trainings=4"))
+        run = store.get_run(result["run_id"])
+        assert run.data.tags["gfpas.search.strategy"] == strategy
+        trained = json.loads(
+            Path(store.download_artifacts(run.info.run_id, "search/trainings.json")).read_text()
+        )
+        # The budget counts distinct children: each listed once, whether trained or cached.
+        keys = {t["key"] for t in trained}
+        assert len(keys) == len(trained) == run.data.metrics["search/final_child_trainings"]
+        used[strategy] = result["child_trainings"]
+    assert used == {"es": 4, "random": 4}
 
 
-@pytest.mark.parametrize("strategy", ["es", "random"])
+@pytest.mark.parametrize("strategy", ["es", "random", "evolution"])
 def test_a_killed_search_resumes_without_retraining(make_cfg, monkeypatch, strategy):
     overrides = [
         *SEARCH,
@@ -275,3 +307,134 @@ def test_a_strided_1x1_convolution_child_trains(demos, tmp_path):
     spec = ArchSpec(conv=[ConvLayer(1, 1, 1, 2, 8, 3, 0.7)])
     record, _ = make_trainer(demos, tmp_path / "cache").train(spec)
     assert np.isfinite(record.r1)
+
+
+# --- the strategies on the surrogate objective ----------------------------------------------
+
+STRATEGIES = ["es", "random", "evolution"]
+
+
+def surrogate_search(make_cfg, state_dir: Path, strategy: str, seed: int, budget: int) -> Tally:
+    """A search at +experiment=search_small's settings, scored by the surrogate of `seed`."""
+    cfg = make_cfg(
+        "+experiment=search_small",
+        f"task.strategy={strategy}",
+        f"task.child_trainings={budget}",
+        "task.max_iterations=1000",
+        f"seed={seed}",
+    )
+    space = OmegaConf.to_object(cfg.search_space)
+    evaluator = SurrogateEvaluator(space, OmegaConf.to_object(cfg.reward), seed)
+    return run_strategy(cfg, evaluator, state_dir)
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+def test_a_search_on_the_surrogate_improves_on_its_first_iterates_child(
+    make_cfg, tmp_path, strategy
+):
+    for seed in range(4):
+        tally = surrogate_search(make_cfg, tmp_path / str(seed), strategy, seed, budget=60)
+        # Iteration 0's child, or (if that one was penalised, so beating it proves nothing)
+        # the first child the search trained.
+        first = max(tally.iterations[0]["reward"], tally.trainings[0]["reward"])
+        assert tally.best_reward > first, f"seed {seed}"
+
+
+def test_decoding_at_depth_4_from_random_weights_picks_different_layers():
+    controller = Controller(SearchSpace(), ControllerConfig())
+    distinct = [
+        len(set(controller.decode(controller.initial_weights(seed), 4).canonical().split("-")))
+        - 1  # the output head
+        for seed in range(30)
+    ]
+    assert sum(n > 1 for n in distinct) >= 0.7 * len(distinct)
+
+
+def test_the_controllers_lstm_step_is_torchs():
+    torch = pytest.importorskip("torch")
+    cell = torch.nn.LSTMCell(22, 10)
+    x, h, c = torch.randn(22), torch.randn(10), torch.randn(10)
+    with torch.no_grad():
+        h_torch, c_torch = cell(x.view(1, -1), (h.view(1, -1), c.view(1, -1)))
+    # torch's gate order i, f, g, o reordered to i, f, o, g, as the controller does.
+    order = np.r_[0:20, 30:40, 20:30]
+    weight = torch.cat([cell.weight_ih, cell.weight_hh], 1).detach().numpy()[order]
+    bias = (cell.bias_ih + cell.bias_hh).detach().numpy()[order]
+    h_np, c_np = lstm_step(weight, bias, x.numpy(), h.numpy(), c.numpy())
+    np.testing.assert_allclose(h_np, h_torch.view(-1).numpy(), atol=1e-6)
+    np.testing.assert_allclose(c_np, c_torch.view(-1).numpy(), atol=1e-6)
+
+
+def test_centered_ranks_bound_every_members_weight_in_the_update(make_cfg):
+    cfg: OptimizerConfig = OmegaConf.to_object(make_cfg("task=search").optimizer)
+    assert cfg.fitness_shaping is FitnessShaping.centered_rank
+    engine = GradientFreeOptimizer(cfg)
+    state = engine.init(np.zeros(50, np.float32), seed=0)
+    population, state = engine.ask(state)
+    rng = np.random.default_rng(0)
+    # R1 spreads over ~0.01; the penalties of over-budget (−1 to −80) and collapsing (−3)
+    # children are hundreds of times larger, and identical children tie.
+    values = -0.03 + 0.01 * rng.standard_normal(len(population))
+    values[[0, 3, 6]] = [-80.0, -3.0, -1.2]
+    values[[1, 2]] = values[4]
+    weights = shape_fitness(values, cfg.fitness_shaping)
+    assert np.abs(weights).max() <= 0.5
+    assert weights[1] == weights[2] == weights[4]
+    # Only the order of the values counts: their ranks instead (no penalty of any size) move
+    # the iterate exactly as the values do.
+    _, ranks = np.unique(values, return_inverse=True)
+    moved, _ = engine.tell(state, population, values)
+    same, _ = engine.tell(state, population, ranks.astype(float))
+    np.testing.assert_array_equal(moved.theta, same.theta)
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+def test_every_strategy_uses_exactly_its_budget_of_distinct_children(make_cfg, tmp_path, strategy):
+    # 37: the ES's 2K + 1 = 17 evaluations an iteration do not divide it, so its budget runs
+    # out inside an iteration.
+    tally = surrogate_search(make_cfg, tmp_path, strategy, seed=0, budget=37)
+    keys = [t["key"] for t in tally.trainings]
+    assert len(keys) == len(set(keys)) == 37
+    # Every trained child the search evaluated is one of them: none past the budget.
+    assert {i["arch"] for i in tally.iterations if i["status"] == "trained"} <= {
+        t["arch"] for t in tally.trainings
+    }
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+def test_a_search_killed_on_the_surrogate_resumes_to_the_same_result(
+    make_cfg, tmp_path, monkeypatch, strategy
+):
+    fresh = surrogate_search(make_cfg, tmp_path / "fresh", strategy, seed=1, budget=30)
+    calls = []
+    real_call = SurrogateEvaluator.__call__
+
+    def dying_call(self, spec):
+        calls.append(1)
+        if len(calls) == 40:
+            raise KeyboardInterrupt
+        return real_call(self, spec)
+
+    monkeypatch.setattr(SurrogateEvaluator, "__call__", dying_call)
+    with pytest.raises(KeyboardInterrupt):
+        surrogate_search(make_cfg, tmp_path / "killed", strategy, seed=1, budget=30)
+    monkeypatch.setattr(SurrogateEvaluator, "__call__", real_call)
+    resumed = surrogate_search(make_cfg, tmp_path / "killed", strategy, seed=1, budget=30)
+    assert [t["key"] for t in resumed.trainings] == [t["key"] for t in fresh.trainings]
+    assert resumed.best == fresh.best and resumed.decisions == fresh.decisions
+
+
+def test_a_mutation_changes_one_decision_of_a_valid_child():
+    space = SearchSpace()
+    rng = np.random.default_rng(0)
+    changed = []
+    for _ in range(200):
+        choose, parent = grammar.recording(grammar.uniform_chooser(rng))
+        grammar.decode(space, int(rng.integers(1, 9)), choose)
+        child, made = mutate(space, parent, grammar.max_depth(space), rng)
+        child.validate(space)
+        assert made != parent and len(child.conv) + len(child.fc) == len(made)
+        changed.append(grammar.changed_decisions(parent, made))
+    # A new type redraws the layer's other choices, a new depth adds or drops a layer: the
+    # rest change exactly one.
+    assert np.median(changed) == 1

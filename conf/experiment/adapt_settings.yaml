@@ -6,7 +6,8 @@ defaults:
   - override /task: adapt
   - override /model: large
 
-# The population's episodes split across both cores (values identical to serial, tested).
+# The population's episodes split across both cores (the same rewards and counts as serial,
+# tested in tests/test_backends.py).
 evaluation:
   backend: process
   workers: 2

@@ -10,6 +10,9 @@ defaults:
 task:
   export_name: null
   child_trainings: ${preset.search_ablation_child_trainings}
+  # The paper's fixed perturbation sizes: the scales compared are not adapted away.
+  locality:
+    factor: 1.0
 reward:
   param_budget: 252241
 optimizer:

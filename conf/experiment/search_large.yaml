@@ -8,8 +8,6 @@ defaults:
 
 task:
   export_name: searched_large_${task.strategy}
-optimizer:
-  population: 2
 tracking:
   experiment: search_large
   description: >-

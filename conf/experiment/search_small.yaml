@@ -11,8 +11,6 @@ task:
   export_name: searched_small_${task.strategy}
 reward:
   param_budget: 252241
-optimizer:
-  population: 2
 tracking:
   experiment: search_small
   description: >-

@@ -1,10 +1,12 @@
 # Architecture search from demonstrations (paper Sec. 3.2): the RNN controller is trained by
-# the gradient-free engine (`optimizer`) on R = R1 − λ(R1)·R2 (`reward`), the child grows a
-# layer at a time; `strategy=random` samples `search_space` under the same training budget.
+# the gradient-free engine (`optimizer`, conf/optimizer/search.yaml) on R = R1 − λ(R1)·R2
+# (`reward`), the child grows a layer at a time; `strategy=random` samples `search_space` and
+# `strategy=evolution` runs aging evolution over it, all under the same training budget.
 #   python -m gfpas task=search search_space=paper reward.param_budget=252241
 defaults:
   - /schema/search@_here_
   - /task@data: collect
+  - override /optimizer@_global_.optimizer: search
   - _self_
 
 strategy: es
@@ -13,6 +15,14 @@ controller:
   layers: 3
   init_scale: 0.07
   decoding: greedy
+# The ES's perturbation size adapts so that about this fraction of an iteration's perturbed
+# controllers decode a child other than the centre's (gfpas.search.config.LocalityConfig).
+locality:
+  target: 0.5
+  factor: 1.2
+evolution:
+  population: 20
+  sample: 5
 child:
   epochs: ${preset.search_child_epochs}
   train_frames: ${preset.search_child_train_frames}
@@ -23,6 +33,6 @@ child_trainings: ${preset.search_child_trainings}
 max_iterations: ${preset.search_iterations}
 start_depth: 1
 max_depth: null
-window: 2
+window: 5
 tolerance: 1.0e-4
 export_name: null

@@ -1,6 +1,8 @@
+import signal
 import sys
 
 from gfpas.app import main
+from gfpas.termination import Terminated
 
 _MULTIRUN_FLAGS = ("-m", "--multirun")
 
@@ -14,4 +16,9 @@ def _multirun_flag_last(argv: list[str]) -> list[str]:
 
 if __name__ == "__main__":
     sys.argv[1:] = _multirun_flag_last(sys.argv[1:])
-    main()
+    try:
+        main()
+    except Terminated as stop:
+        # The run is marked KILLED by now; exit as a process ended by SIGTERM reports it.
+        print(f"gfpas: stopped: {stop}", file=sys.stderr)
+        sys.exit(128 + signal.SIGTERM)

@@ -11,6 +11,7 @@ import dataclasses
 import re
 from dataclasses import dataclass, field
 from enum import Enum
+from pathlib import Path
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
@@ -23,7 +24,11 @@ from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
 from gfpas.models.builder import parameter_count
 from gfpas.models.space import SearchSpace
 from gfpas.search.reward import RewardConfig
-from gfpas.tasks.configs import TASK_CONFIGS
+from gfpas.tasks.configs import TASK_CONFIGS, AdaptTaskConfig, Rollout, check_plain_name
+from gfpas.tracking.git import is_tracked
+
+# The configs the checkout ships: Hydra's primary config directory.
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
 
 class Backend(str, Enum):
@@ -113,8 +118,20 @@ class ModelConfig:
     fc: list[FcLayer] = field(default_factory=list)
     outputs: int = 3
 
+    def __post_init__(self) -> None:
+        # The head alone would train a linear map of the pixels, not the network asked for.
+        if not self.conv and not self.fc:
+            raise ValueError(
+                "model.conv=[] is not allowed with model.fc=[]: give the model at least one "
+                "conv or fc layer"
+            )
+        self.spec().check()
+
     def spec(self) -> ArchSpec:
         return ArchSpec(conv=list(self.conv), fc=list(self.fc), outputs=self.outputs)
+
+
+MAX_SEED = 2**32 - 1
 
 
 @dataclass
@@ -141,6 +158,12 @@ class Config:
     # bars, warnings gfpas filters by default (see gfpas.output).
     verbose: bool = False
 
+    def __post_init__(self) -> None:
+        # Episode seeds come from numpy's SeedSequence (no negatives) and Lightning seeds
+        # numpy's legacy generator (32 bits).
+        if not 0 <= self.seed <= MAX_SEED:
+            raise ValueError(f"seed={self.seed!r} is not allowed: must be in [0, {MAX_SEED}]")
+
 
 def register() -> None:
     cs = ConfigStore.instance()
@@ -160,8 +183,12 @@ def validate(cfg: DictConfig) -> Config:
     """Build the typed config, running every range check; raises ValueError naming the key.
 
     The model must build on the paper's input (no collapsing feature map) and, if it names a
-    search space, lie inside the selected one.
+    search space, lie inside the selected one. Names that become paths must be plain names,
+    and a search may not export under the name of a model the checkout ships.
     """
+    # Before the rest: tracking.experiment and the state and output folders interpolate it,
+    # and their errors would name them rather than the key that was set.
+    check_plain_name("task.name", str(cfg.task.name))
     try:
         typed = OmegaConf.to_object(cfg)
     except ValueError as error:
@@ -171,6 +198,9 @@ def validate(cfg: DictConfig) -> Config:
         if message is None:
             raise
         raise ValueError(message) from error
+    # Checked here, not in TrackingConfig: OmegaConf builds the schema's default first, with
+    # `${task.name}` unresolved. The experiment's artifacts go in a folder of this name.
+    check_plain_name("tracking.experiment", typed.tracking.experiment)
     spec = typed.model.spec()
     parameter_count(spec)  # ArchitectureError, with the layer and shapes, before any work
     if typed.model.search_space is not None:
@@ -181,7 +211,58 @@ def validate(cfg: DictConfig) -> Config:
                 f"search_space={typed.model.search_space}"
             )
         spec.validate(typed.search_space)
+    _check_adapt_rollout(typed)
+    if getattr(typed.task, "export_name", None) is not None:
+        _check_export_name(typed.task.export_name, Path(typed.paths.root_dir))
     return typed
+
+
+def _check_adapt_rollout(typed: Config) -> None:
+    """Refuse task=adapt's one-at-a-time rollout with the process backend: each worker drives
+    its share of the population in lockstep, so the reference rollout asked for would not run."""
+    if (
+        isinstance(typed.task, AdaptTaskConfig)
+        and typed.task.rollout is Rollout.one_at_a_time
+        and typed.evaluation.backend is Backend.process
+    ):
+        raise ValueError(
+            "task.rollout=one_at_a_time is not allowed with evaluation.backend=process: the "
+            "process backend drives each worker's share of the population in lockstep; for "
+            "the one-at-a-time reference set evaluation.backend=serial"
+        )
+
+
+def _check_export_name(name: str, root_dir: Path) -> None:
+    """Refuse an export that would overwrite a shipped model config, or not be what
+    `model=<name>` loads.
+
+    A search writes `<root_dir>/conf/model/<name>.yaml`. With root_dir at the checkout that is
+    the shipped configs' own folder: writing a name git tracks would overwrite a shipped file
+    (an earlier export there, untracked, may be rewritten). Elsewhere it lands in a folder
+    that Hydra searches after the checkout's, so a config of that name in the checkout would
+    be the one `model=<name>` loads.
+    """
+    shipped = CONF_DIR / "model" / f"{name}.yaml"
+    if not shipped.exists():
+        return
+    at_checkout = root_dir.resolve() == CONF_DIR.parent
+    if is_tracked(shipped):
+        effect = (
+            "overwriting it"
+            if at_checkout
+            else f"though model={name} would still load the shipped config, not the export"
+        )
+        raise ValueError(
+            f"task.export_name={name!r} is not allowed: it would shadow the shipped "
+            f"model={name} ({shipped}), {effect}; pick a name that no config in "
+            f"{shipped.parent} has"
+        )
+    if not at_checkout:
+        raise ValueError(
+            f"task.export_name={name!r} is not allowed: the checkout holds {shipped} (an "
+            f"earlier export made there), which model={name} would load instead of this "
+            f"export under {root_dir}; pick another name, or delete that file"
+        )
 
 
 def _failing_node(node: DictConfig, path: str, message: str) -> tuple[DictConfig, str]:
@@ -211,12 +292,16 @@ def _named_where_it_sits(cfg: DictConfig, message: str) -> str | None:
     """
     node, path = _failing_node(cfg, "", message)
     schema = OmegaConf.get_type(node)
-    key = re.match(r"([A-Za-z_][\w.]*)\.(\w+)=", message)
-    if key is None or key.group(1) == path or not dataclasses.is_dataclass(schema):
+    key = re.match(r"[A-Za-z_][\w.]*(?==)", message)
+    if key is None or not dataclasses.is_dataclass(schema):
         return None
     names = {f.name for f in dataclasses.fields(schema)}
-    if key.group(2) not in names:
-        return None  # a key below a field of the node (search_space.conv.filters): as it is
+    # Where the check thinks the node sits: the key up to the first field of the node, so a
+    # key below a field (domain.road_settings.highway.lanes) keeps the rest as it is.
+    parts = key.group().split(".")
+    prefix = next((".".join(parts[:i]) for i in range(1, len(parts)) if parts[i] in names), None)
+    if prefix is None or prefix == path:
+        return None
     # Every key of the node the message names (the failing one, and any it is compared with).
-    written = rf"(?<![\w.]){re.escape(key.group(1))}\.(?=(?:{'|'.join(names)})\b)"
+    written = rf"(?<![\w.]){re.escape(prefix)}\.(?=(?:{'|'.join(names)})\b)"
     return re.sub(written, f"{path}.", message)

@@ -4,8 +4,6 @@ policy at a time (the reference the bench compares against), or split across pro
 from __future__ import annotations
 
 import itertools
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +14,7 @@ from gfpas.driving.domains import DomainConfig
 from gfpas.driving.env import DriveEnv
 from gfpas.driving.rollout import Episode, EpisodeRun
 from gfpas.es.backends import single_threaded_worker
+from gfpas.workers import worker_pool
 
 
 @dataclass(frozen=True)
@@ -108,12 +107,7 @@ class ProcessRollouts:
 
     def __init__(self, family: PolicyFamily, domains: dict[str, DomainConfig], workers: int):
         self.workers = workers
-        self._pool = ProcessPoolExecutor(
-            max_workers=workers,
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker,
-            initargs=(family, domains),
-        )
+        self._pool = worker_pool(workers, _init_worker, (family, domains))
 
     def __call__(self, weights: np.ndarray, jobs: list[list[EpisodeJob]]) -> list[list[Episode]]:
         bounds = np.linspace(0, len(jobs), self.workers + 1).round().astype(int)

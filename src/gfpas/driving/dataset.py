@@ -161,6 +161,35 @@ def _file_stamp(path: Path) -> list[int] | None:
     return [stat.st_size, stat.st_mtime_ns]
 
 
+def _redo(root: Path) -> str:
+    return f"delete {root} and it is collected again (by task=collect or the task needing it)"
+
+
+def read_manifest(root: Path) -> tuple[bytes, dict]:
+    """The bytes and the content of the dataset's manifest; CorruptShardError naming it if it
+    is not a whole one (a copy cut short, an edit gone wrong)."""
+    path = Path(root) / MANIFEST
+    data = path.read_bytes()
+    try:
+        manifest = json.loads(data)
+    except ValueError as error:  # not JSON (JSONDecodeError), or not text
+        problem = str(error)
+    else:
+        if isinstance(manifest, dict) and isinstance(manifest.get("shards"), list):
+            return data, manifest
+        problem = "it holds no list of shards"
+    raise CorruptShardError(f"dataset {root}: {path} is damaged ({problem}); {_redo(root)}")
+
+
+def _recorded_stamp(marker: Path) -> object:
+    """What `verified.json` records; None if it is missing or damaged, so the check is redone
+    (it only ever saves work)."""
+    try:
+        return json.loads(marker.read_text())
+    except (FileNotFoundError, ValueError):
+        return None
+
+
 def verify_dataset(root: Path) -> None:
     """Check every shard file the manifest lists against the manifest's sha256; raises a
     CorruptShardError naming the first damaged or missing file.
@@ -171,10 +200,10 @@ def verify_dataset(root: Path) -> None:
     (bytes flipped in place included) changes its mtime and is hashed again.
     """
     root = Path(root)
-    manifest_bytes = (root / MANIFEST).read_bytes()
+    manifest_bytes, manifest = read_manifest(root)
     expected = {
         Path(entry["path"]) / name: digest
-        for entry in json.loads(manifest_bytes)["shards"]
+        for entry in manifest["shards"]
         for name, digest in entry["checksums"].items()
     }
     stamp = {
@@ -182,9 +211,9 @@ def verify_dataset(root: Path) -> None:
         "files": {str(rel): _file_stamp(root / rel) for rel in expected},
     }
     marker = root / VERIFIED
-    if marker.exists() and json.loads(marker.read_text()) == stamp:
+    if _recorded_stamp(marker) == stamp:
         return
-    advice = f"delete {root} and it is collected again (by task=collect or the task needing it)"
+    advice = _redo(root)
     for rel, digest in expected.items():
         file = root / rel
         if stamp["files"][str(rel)] is None:
@@ -220,7 +249,7 @@ class DemoSplit:
 
     def __post_init__(self) -> None:
         verify_dataset(self.root)
-        manifest = json.loads((Path(self.root) / MANIFEST).read_text())
+        _, manifest = read_manifest(self.root)
         self.manifest = manifest
         paths = [
             Path(self.root) / entry["path"]

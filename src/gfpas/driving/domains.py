@@ -6,6 +6,8 @@ did: the weather and lighting of the camera frames (and, configurably, roads and
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from gfpas.driving.conditions import CONDITIONS, SOURCE_CONDITIONS
@@ -24,6 +26,25 @@ class RoadConfig:
     # How far (m) the body may poke past a marking before it counts as a violation.
     marking_tolerance_m: float = 0.2
     lanes: int = 4
+
+
+# What each number may be, and its test. Floats must be finite: a bare comparison lets nan
+# through, and an infinite episode never ends.
+_POSITIVE = ("a finite number > 0", lambda v: math.isfinite(v) and v > 0)
+_NON_NEGATIVE = ("a finite number >= 0", lambda v: math.isfinite(v) and v >= 0)
+_ROAD_RANGES: dict[str, tuple[str, Callable[[float], bool]]] = {
+    # 0 vehicles is an empty road; a 0-lane highway has no lane to start in.
+    "vehicles": ("an integer >= 0", lambda v: v >= 0),
+    "spacing_m": _POSITIVE,
+    "target_speed": _POSITIVE,
+    "marking_tolerance_m": _NON_NEGATIVE,
+    "lanes": ("an integer >= 1", lambda v: v >= 1),
+}
+_DOMAIN_RANGES: dict[str, tuple[str, Callable[[float], bool]]] = {
+    "episode_s": _POSITIVE,
+    "max_straddle_s": _POSITIVE,
+    "off_road_margin_m": _NON_NEGATIVE,
+}
 
 
 def _default_roads() -> dict[str, RoadConfig]:
@@ -72,9 +93,18 @@ class DomainConfig:
                 self.policy_frequency,
                 ">= 5 (at 1 Hz lane following leaves the road)",
             )
-        if self.simulation_frequency % self.policy_frequency:
+        # 0 is a multiple too, but simulates nothing.
+        if self.simulation_frequency < 1 or self.simulation_frequency % self.policy_frequency:
             fail(
-                "simulation_frequency", self.simulation_frequency, "a multiple of policy_frequency"
+                "simulation_frequency",
+                self.simulation_frequency,
+                "a positive multiple of policy_frequency",
             )
-        if self.episode_s <= 0:
-            fail("episode_s", self.episode_s, "> 0")
+        for key, (allowed, ok) in _DOMAIN_RANGES.items():
+            if not ok(getattr(self, key)):
+                fail(key, getattr(self, key), allowed)
+        # Checked here, not in RoadConfig: only the domain knows which road a setting is for.
+        for road, settings in self.road_settings.items():
+            for key, (allowed, ok) in _ROAD_RANGES.items():
+                if not ok(getattr(settings, key)):
+                    fail(f"road_settings.{road}.{key}", getattr(settings, key), allowed)

@@ -6,15 +6,14 @@ objective they return identical values.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from typing import Protocol
 
 import numpy as np
 
 from gfpas.es.engine import Population
+from gfpas.workers import worker_pool
 
 Objective = Callable[[np.ndarray, int], float]
 """F(θ, seed): the value (a reward, maximised) of parameters θ under evaluation seed `seed`."""
@@ -64,11 +63,7 @@ class ProcessBackend:
         if workers < 1:
             raise ValueError(f"evaluation.workers={workers!r} is not allowed: must be >= 1")
         self.workers = workers
-        self._pool = ProcessPoolExecutor(
-            max_workers=workers,
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=single_threaded_worker,
-        )
+        self._pool = worker_pool(workers, single_threaded_worker)
 
     def evaluate(self, objective: Objective, population: Population) -> np.ndarray:
         candidates = (population.candidate(j) for j in range(len(population)))

@@ -1,13 +1,14 @@
-"""Atomic on-disk checkpoints of an :class:`ESState`."""
+"""Atomic on-disk checkpoints of an :class:`ESState`, checked against their checksum."""
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
 import numpy as np
 
-from gfpas.atomic import atomic_file
+from gfpas.checksums import read_checked, write_checked
 from gfpas.es.state import ESState
 
 _FILE = "es_state.npz"
@@ -17,7 +18,8 @@ class Checkpointer:
     """Keeps the latest state in `directory`, written every `every` iterations.
 
     A checkpoint is written to a temporary file and renamed into place, so a run killed while
-    saving leaves the previous checkpoint intact.
+    saving leaves the previous checkpoint intact; one damaged since is refused on load
+    (:mod:`gfpas.checksums`).
     """
 
     def __init__(self, directory: str | Path, every: int = 1) -> None:
@@ -46,13 +48,18 @@ class Checkpointer:
         if state.adam_m is not None:
             arrays["adam_m"] = state.adam_m
             arrays["adam_v"] = state.adam_v
-        with atomic_file(self.path) as fh:
-            np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
+        buffer = io.BytesIO()
+        np.savez(buffer, meta=np.array(json.dumps(meta)), **arrays)
+        write_checked(self.path, buffer.getvalue())
 
     def load(self) -> ESState | None:
         if not self.path.exists():
             return None
-        with np.load(self.path, allow_pickle=False) as data:
+        remedy = (
+            f"delete it (or the state directory {self.directory}) to start over, or run with "
+            "resume=false"
+        )
+        with np.load(io.BytesIO(read_checked(self.path, remedy)), allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             return ESState(
                 theta=data["theta"].copy(),

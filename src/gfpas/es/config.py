@@ -76,15 +76,24 @@ class OptimizerConfig:
         self.estimator = Estimator(self.estimator)
         self.step = StepRule(self.step)
         self.fitness_shaping = FitnessShaping(self.fitness_shaping)
-        positive = "a finite number > 0"
+        # Every bound is also a finiteness check: an infinite gain, epsilon or decay turns the
+        # iterate into inf or nan at the first step.
+        positive, non_negative = "a finite number > 0", "a finite number >= 0"
         _require(math.isfinite(self.scale) and self.scale > 0, "scale", self.scale, positive)
         _require(self.population >= 1, "population", self.population, "an integer >= 1")
         _require(math.isfinite(self.c) and self.c > 0, "c", self.c, positive)
         _require(math.isfinite(self.a) and self.a > 0, "a", self.a, positive)
-        _require(self.A >= 0, "A", self.A, "a number >= 0")
+        _require(math.isfinite(self.A) and self.A >= 0, "A", self.A, non_negative)
         _require(0 <= self.alpha <= 1, "alpha", self.alpha, "in [0, 1]")
         _require(0 <= self.gamma <= 1, "gamma", self.gamma, "in [0, 1]")
         _require(0 <= self.adam_beta1 < 1, "adam_beta1", self.adam_beta1, "in [0, 1)")
         _require(0 <= self.adam_beta2 < 1, "adam_beta2", self.adam_beta2, "in [0, 1)")
-        _require(self.adam_eps > 0, "adam_eps", self.adam_eps, positive)
-        _require(self.weight_decay >= 0, "weight_decay", self.weight_decay, "a number >= 0")
+        _require(
+            math.isfinite(self.adam_eps) and self.adam_eps > 0, "adam_eps", self.adam_eps, positive
+        )
+        _require(
+            math.isfinite(self.weight_decay) and self.weight_decay >= 0,
+            "weight_decay",
+            self.weight_decay,
+            non_negative,
+        )

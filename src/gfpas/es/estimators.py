@@ -17,10 +17,16 @@ from gfpas.es.config import Estimator, FitnessShaping
 
 
 def centered_ranks(values: np.ndarray) -> np.ndarray:
-    """Ranks of `values` mapped linearly onto [-0.5, 0.5] (Salimans et al. 2017)."""
+    """Ranks of `values` mapped linearly onto [-0.5, 0.5] (Salimans et al. 2017). Equal values
+    share the mean of their ranks: members that scored the same (in architecture search, often
+    the same child) must pull the update neither way."""
     flat = values.ravel()
     ranks = np.empty(flat.size, dtype=np.float64)
-    ranks[np.argsort(flat, kind="stable")] = np.arange(flat.size, dtype=np.float64)
+    order = np.argsort(flat, kind="stable")
+    ranks[order] = np.arange(flat.size, dtype=np.float64)
+    _, group, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    if counts.max() > 1:
+        ranks = (np.bincount(group, weights=ranks) / counts)[group]
     if flat.size > 1:
         ranks = ranks / (flat.size - 1) - 0.5
     else:

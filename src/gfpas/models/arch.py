@@ -55,6 +55,27 @@ class ArchSpec:
     def digest(self) -> str:
         return hashlib.sha256(self.canonical().encode()).hexdigest()[:12]
 
+    def check(self) -> None:
+        """Raise ValueError naming the first value no network can have, as an override of the
+        `model` config spells it (`model.conv.0.stride_height`): sizes, strides and counts
+        below 1 (a stride of 0 divides by zero, 0 filters build an empty tensor), keep
+        probabilities outside (0, 1]."""
+        for kind, layers in (("conv", self.conv), ("fc", self.fc)):
+            for index, layer in enumerate(layers):
+                for name, value in asdict(layer).items():
+                    if name == "dropout_keep":
+                        allowed, ok = "a keep probability in (0, 1] (1: no dropout)", 0 < value <= 1
+                    else:
+                        pooling = " (1: no pooling)" if name == "max_pool" else ""
+                        allowed, ok = f"an integer >= 1{pooling}", value >= 1
+                    if not ok:
+                        raise ValueError(
+                            f"model.{kind}.{index}.{name}={value!r} is not allowed: must be "
+                            f"{allowed}"
+                        )
+        if self.outputs < 1:
+            raise ValueError(f"model.outputs={self.outputs!r} is not allowed: must be >= 1")
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "conv": [asdict(c) for c in self.conv],

@@ -6,15 +6,18 @@ maximises, is −(minimum validation total loss over the last 5 epochs).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import io
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import lightning as L
 import torch
 from lightning.pytorch.callbacks import Callback
+from lightning.pytorch.plugins.io import TorchCheckpointIO
 from torch import nn
 
-from gfpas.atomic import atomic_file
+from gfpas.checksums import checksum_path, read_checked, write_checked
 from gfpas.driving.dataset import LABELS
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import INPUT_SHAPE, build
@@ -132,17 +135,60 @@ class BehaviouralCloning(L.LightningModule):
         return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
 
 
+def _serialized(checkpoint: dict[str, Any]) -> bytes:
+    buffer = io.BytesIO()
+    torch.save(checkpoint, buffer)
+    return buffer.getvalue()
+
+
 def save_policy(model: BehaviouralCloning, path: Path) -> Path:
-    """Write `model` as a checkpoint that `BehaviouralCloning.load_from_checkpoint` (and so
-    task=evaluate) loads with weights_only=True; written to a temporary name, then renamed."""
+    """Write `model` as a checkpoint that :func:`load_policy_checkpoint` (and so task=evaluate)
+    loads; atomically, with its checksum beside it."""
     path = Path(path)
-    with atomic_file(path) as fh:
-        torch.save(
-            {
-                "state_dict": model.state_dict(),
-                "hyper_parameters": dict(model.hparams),
-                "pytorch-lightning_version": L.__version__,
-            },
-            fh,
-        )
+    checkpoint = {
+        "state_dict": model.state_dict(),
+        "hyper_parameters": dict(model.hparams),
+        "pytorch-lightning_version": L.__version__,
+    }
+    write_checked(path, _serialized(checkpoint))
     return path
+
+
+def load_policy_checkpoint(
+    path: Path, remedy: str, map_location: str | None = None
+) -> BehaviouralCloning:
+    """The policy in BehaviouralCloning checkpoint `path`, once the file matches its checksum;
+    DamagedCheckpointError naming it and saying `remedy` if not."""
+    data = io.BytesIO(read_checked(path, remedy))
+    return BehaviouralCloning.load_from_checkpoint(
+        data, map_location=map_location, weights_only=True
+    )
+
+
+class ChecksummedCheckpointIO(TorchCheckpointIO):
+    """Lightning's checkpoint files (last.ckpt) written atomically with their checksum, and
+    refused on resume, with `remedy`, if they no longer match it."""
+
+    def __init__(self, remedy: str) -> None:
+        super().__init__()
+        self.remedy = remedy
+
+    def save_checkpoint(
+        self, checkpoint: dict[str, Any], path: str | Path, storage_options: Any = None
+    ) -> None:
+        if storage_options is not None:  # as Lightning's own: a local file takes none
+            raise TypeError(f"{type(self).__name__} takes no storage_options")
+        write_checked(Path(path), _serialized(checkpoint))
+
+    def load_checkpoint(
+        self,
+        path: str | Path,
+        map_location: Callable | None = lambda storage, loc: storage,
+        weights_only: bool | None = None,
+    ) -> dict[str, Any]:
+        data = io.BytesIO(read_checked(Path(path), self.remedy))
+        return torch.load(data, map_location=map_location, weights_only=weights_only)
+
+    def remove_checkpoint(self, path: str | Path) -> None:
+        super().remove_checkpoint(path)
+        checksum_path(Path(path)).unlink(missing_ok=True)

@@ -9,8 +9,8 @@ import numpy as np
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
-from gfpas.report.plots import line_plot, metric_series
-from gfpas.report.runs import finished_runs, newest_by, tag
+from gfpas.report.plots import line_plot
+from gfpas.report.runs import finished_runs, metric_history, newest_by, tag
 
 
 def _moving_average(values: list[float], window: int) -> list[float]:
@@ -27,11 +27,11 @@ def adaptation_figures(runs: dict, out_dir: Path, client: MlflowClient, window: 
     rewards, crashes, centre = {}, {}, {}
     for (model, init), run in sorted(runs.items()):
         label = f"{model}, {'w.' if init == 'demo' else 'w.o.'} demo"
-        episodes, values = metric_series(client, run.info.run_id, "adapt_episode/reward_pct")
+        episodes, values = metric_history(client, run, "adapt_episode/reward_pct")
         rewards[label] = (episodes, _moving_average(values, window))
-        centre[label] = metric_series(client, run.info.run_id, "adapt/centre_reward_pct")
-        steps = dict(zip(*metric_series(client, run.info.run_id, "adapt/env_steps"), strict=True))
-        iterations, counts = metric_series(client, run.info.run_id, "adapt/cumulative_crashes")
+        centre[label] = metric_history(client, run, "adapt/centre_reward_pct")
+        steps = dict(zip(*metric_history(client, run, "adapt/env_steps"), strict=True))
+        iterations, counts = metric_history(client, run, "adapt/cumulative_crashes")
         crashes[label] = ([steps[i] for i in iterations], counts)
     return [
         line_plot(
@@ -64,8 +64,8 @@ def noise_ablation_figure(runs: dict, path: Path, client: MlflowClient, title: s
     current, best = {}, {}
     for (noise, estimator, scale), run in sorted(runs.items()):
         label = f"{noise} {estimator} scale {scale}"
-        current[label] = metric_series(client, run.info.run_id, "search_iteration/reward")
-        best[label] = metric_series(client, run.info.run_id, "search_iteration/best_reward")
+        current[label] = metric_history(client, run, "search_iteration/reward")
+        best[label] = metric_history(client, run, "search_iteration/best_reward")
     return line_plot(
         [("reward of the controller's child", current), ("best reward so far", best)],
         "controller iteration",
@@ -74,14 +74,20 @@ def noise_ablation_figure(runs: dict, path: Path, client: MlflowClient, title: s
     )
 
 
+def _search_label(run: Run) -> str:
+    return (
+        f"{tag(run, 'search.strategy')} ({tag(run, 'search_space')}, budget "
+        f"{run.data.params.get('reward.param_budget', 'None')})"
+    )
+
+
 def search_figure(runs: list[Run], path: Path, client: MlflowClient) -> Path:
-    series = {}
-    for run in runs:
-        label = (
-            f"{tag(run, 'search.strategy')} ({tag(run, 'search_space')}, budget "
-            f"{run.data.params.get('reward.param_budget', 'None')})"
-        )
-        series[label] = metric_series(client, run.info.run_id, "search/training_best_reward")
+    """One line per setting: its newest run's (runs come newest first), whose resume chain
+    holds the setting's history; an older run of it would be only part of that history."""
+    series = {
+        label: metric_history(client, run, "search/training_best_reward")
+        for label, run in newest_by(runs, _search_label).items()
+    }
     return line_plot(
         [("best reward so far", series)],
         "child trainings used",

@@ -1,4 +1,5 @@
-"""Line plots of MLflow metric histories (PNG, headless)."""
+"""Line plots of MLflow metric histories (PNG, headless); the histories come from
+:func:`gfpas.report.runs.metric_history`."""
 
 from __future__ import annotations
 
@@ -9,16 +10,8 @@ import matplotlib
 
 matplotlib.use("Agg")  # no display on servers and CI
 import matplotlib.pyplot as plt
-from mlflow.tracking import MlflowClient
 
 Series = tuple[Sequence[float], Sequence[float]]
-
-
-def metric_series(client: MlflowClient, run_id: str, metric: str) -> Series:
-    history = sorted(client.get_metric_history(run_id, metric), key=lambda m: (m.step, m.timestamp))
-    by_step = {m.step: m.value for m in history}  # a resumed run may re-log a step: last wins
-    steps = sorted(by_step)
-    return steps, [by_step[s] for s in steps]
 
 
 def line_plot(

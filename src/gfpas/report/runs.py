@@ -6,7 +6,11 @@ from __future__ import annotations
 from collections.abc import Callable, Hashable
 
 from mlflow.entities import Run, ViewType
+from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
+
+# Set by gfpas.tracking.run on a run that took over another's state directory.
+RESUMED_FROM = "gfpas.resumed_from_run"
 
 
 def finished_runs(client: MlflowClient, task: str, preset: str, extra: str = "") -> list[Run]:
@@ -30,6 +34,41 @@ def newest_by(runs: list[Run], key: Callable[[Run], Hashable]) -> dict[Hashable,
     for run in runs:
         newest.setdefault(key(run), run)
     return newest
+
+
+def resume_chain(client: MlflowClient, run: Run) -> list[Run]:
+    """`run` and the runs whose state it carried on from, oldest first.
+
+    A run killed and resumed leaves its history split: the KILLED (or FAILED) run holds the
+    steps before the kill, the run that resumed the rest; a run restarted over a finished
+    checkpoint logs no steps at all. The chain goes back through `gfpas.resumed_from_run`
+    and stops at a run that started over (`resume=false`): what came before it is not part
+    of its history.
+    """
+    chain = [run]
+    while (
+        chain[-1].data.params.get("resume") != "False"
+        and (previous := chain[-1].data.tags.get(RESUMED_FROM)) is not None
+        and previous not in {r.info.run_id for r in chain}
+    ):
+        try:
+            chain.append(client.get_run(previous))
+        except MlflowException:
+            break  # deleted for good, or recorded by a run of another store
+    return chain[::-1]
+
+
+def metric_history(client: MlflowClient, run: Run, key: str) -> tuple[list[int], list[float]]:
+    """Steps and values of metric `key` over `run`'s whole resume chain, by step: where runs
+    of the chain logged the same step (a resumed run re-doing the step it was killed in), the
+    later run's value wins, as the later log within one run does."""
+    by_step: dict[int, float] = {}
+    for link in resume_chain(client, run):
+        logged = client.get_metric_history(link.info.run_id, key)
+        for metric in sorted(logged, key=lambda m: (m.step, m.timestamp)):
+            by_step[metric.step] = metric.value
+    steps = sorted(by_step)
+    return steps, [by_step[s] for s in steps]
 
 
 def tag(run: Run, name: str, default: str = "") -> str:

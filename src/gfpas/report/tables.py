@@ -8,7 +8,7 @@ from pathlib import Path
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
-from gfpas.report.runs import finished_runs, newest_by, search_runs, tag
+from gfpas.report.runs import finished_runs, metric_history, newest_by, search_runs, tag
 from gfpas.report.table import Table, fmt
 
 FOUR_CASES = (("bojarski", "random"), ("bojarski", "demo"), ("large", "random"), ("large", "demo"))
@@ -137,8 +137,8 @@ def search_table(client: MlflowClient, preset: str) -> Table:
         n = min(used.values())
         for strategy, run in sorted(pair.items()):
             m = run.data.metrics
-            history = client.get_metric_history(run.info.run_id, "search/training_best_reward")
-            at_n = [h.value for h in history if h.step <= n]
+            steps, best = metric_history(client, run, "search/training_best_reward")
+            at_n = [value for step, value in zip(steps, best, strict=True) if step <= n]
             table.rows.append(
                 [
                     space,

@@ -39,6 +39,46 @@ class ControllerConfig:
 
 
 @dataclass
+class LocalityConfig:
+    """Keeps the ES a local search. After each iteration its perturbation size is multiplied
+    by `factor` if fewer than a fraction `target` of the perturbed controllers decoded a child
+    other than the centre's, else divided by it. The ES widens the controller's margins around
+    a good child (it maximises the reward averaged over its perturbations) until, at a fixed
+    size, no perturbation changes a decision and the search stands still; a size fixed large
+    enough for that late phase makes the early perturbations random samples. `factor` 1 keeps
+    the optimizer's sizes (the noise ablation compares them)."""
+
+    target: float = 0.5
+    factor: float = 1.2
+
+    def __post_init__(self) -> None:
+        if not 0 < self.target < 1:
+            raise ValueError(
+                f"task.locality.target={self.target!r} is not allowed: must be in (0, 1)"
+            )
+        if self.factor < 1:
+            raise ValueError(f"task.locality.factor={self.factor!r} is not allowed: must be >= 1")
+
+
+@dataclass
+class EvolutionConfig:
+    """Regularised (aging) evolution, Real et al. 2019: each step, the best of `sample`
+    members drawn (with replacement) from the `population` youngest children is mutated in one
+    decision, and the child replaces the oldest member. The first `population` children are
+    drawn as random search draws them."""
+
+    population: int = 20
+    sample: int = 5
+
+    def __post_init__(self) -> None:
+        for key in ("population", "sample"):
+            if getattr(self, key) < 1:
+                raise ValueError(
+                    f"task.evolution.{key}={getattr(self, key)!r} is not allowed: must be >= 1"
+                )
+
+
+@dataclass
 class ChildTrainingConfig:
     epochs: int = 5
     # Frames of the train / val splits a child sees (evenly spaced); null for all.

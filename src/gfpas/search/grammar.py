@@ -23,6 +23,8 @@ FC_KEYS = tuple(f.name for f in fields(FcLayer))
 
 # choose(head, allowed) → index of the chosen option of `head`; `allowed` masks the options.
 Chooser = Callable[[str, np.ndarray], int]
+# The choices a decoding made, one dict per layer: head → index of the option chosen.
+Decisions = list[dict[str, int]]
 
 
 def heads(space: SearchSpace) -> dict[str, int]:
@@ -67,3 +69,46 @@ def uniform_chooser(rng: np.random.Generator) -> Chooser:
         return int(rng.choice(np.flatnonzero(allowed)))
 
     return choose
+
+
+def recording(choose: Chooser) -> tuple[Chooser, Decisions]:
+    """`choose`, and the list it fills with the decisions it makes (a layer starts at "type")."""
+    decisions: Decisions = []
+
+    def record(head: str, allowed: np.ndarray) -> int:
+        if head == "type":
+            decisions.append({})
+        index = choose(head, allowed)
+        decisions[-1][head] = index
+        return index
+
+    return record, decisions
+
+
+def replaying(decisions: Decisions, rng: np.random.Generator) -> Chooser:
+    """Makes `decisions` again where the grammar still allows them; a decision they lack (a
+    layer past their end, a head of the other layer type) or that is no longer allowed is drawn
+    uniformly. So an edited copy of a child's decisions decodes to a valid child."""
+    layer = -1
+
+    def choose(head: str, allowed: np.ndarray) -> int:
+        nonlocal layer
+        layer += head == "type"
+        index = decisions[layer].get(head) if layer < len(decisions) else None
+        if index is None or not allowed[index]:
+            index = int(rng.choice(np.flatnonzero(allowed)))
+        return index
+
+    return choose
+
+
+def changed_decisions(a: Decisions, b: Decisions) -> int:
+    """How many (layer, head) decisions differ between two decodings; a decision one of them
+    makes and the other does not (a layer of the other type, or past the other's depth)
+    counts as one."""
+    count = 0
+    for layer in range(max(len(a), len(b))):
+        first = a[layer] if layer < len(a) else {}
+        second = b[layer] if layer < len(b) else {}
+        count += sum(first.get(h) != second.get(h) for h in first.keys() | second.keys())
+    return count

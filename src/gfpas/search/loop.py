@@ -1,17 +1,26 @@
-"""The two search strategies, both resumable and both capped by the same budget of child
-trainings (distinct children used by the run).
+"""The search strategies, all resumable and all capped by the same budget of child trainings
+(distinct children used by the run): each stops at the first evaluation that finds the budget
+used, so every strategy uses exactly `budget.child_trainings` (unless `budget.max_iterations`
+stops it first).
 
 es: the controller's weights are optimised by the gradient-free engine. The child starts with
 `start_depth` layers; at each depth the controller is optimised until the best reward of the
 last `window` iterations no longer beats the best before them by more than `tolerance`; then a
-layer is added. Growth stops when a depth's best does not beat the shallower ones' best.
+layer is added. Growth stops when a depth's best does not beat the shallower ones' best (the
+paper's rule); the rest of the budget is spent at the depth of the best child so far, so that
+an ES that settles its depth early is compared with the others at the same budget.
 
 random: children drawn uniformly from the same space (depth uniform in 1..max depth).
+
+evolution: regularised (aging) evolution (Real et al. 2019) over the decisions that make a
+child, its first population drawn as random search draws.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,8 +34,9 @@ from gfpas.models.arch import ArchSpec
 from gfpas.models.space import SearchSpace
 from gfpas.progress import ProgressLine
 from gfpas.search import grammar
+from gfpas.search.config import EvolutionConfig, LocalityConfig
 from gfpas.search.controller import Controller, Decoding
-from gfpas.search.evaluate import ChildEvaluator
+from gfpas.search.evaluate import Evaluation, Evaluator
 from gfpas.search.tally import Tally
 from gfpas.tracking.metrics import es_step_metrics, log_metrics
 
@@ -45,18 +55,25 @@ class Growth:
     tolerance: float
 
 
-def _converged(history: list[float], growth: Growth) -> bool:
-    if len(history) <= growth.window:
+def _best(history: list[float | None]) -> float:
+    return max((r for r in history if r is not None), default=float("-inf"))
+
+
+def _converged(history: list[float | None], growth: Growth) -> bool:
+    """No better trained child in the last `window` iterations than before them; a depth that
+    has trained no child yet (all its children penalised) has not converged."""
+    if len(history) <= growth.window or _best(history) == float("-inf"):
         return False
-    return max(history) - max(history[: -growth.window]) <= growth.tolerance
+    return _best(history) - _best(history[: -growth.window]) <= growth.tolerance
 
 
 def es_search(
     controller: Controller,
     optimizer: GradientFreeOptimizer,
-    evaluator: ChildEvaluator,
+    evaluator: Evaluator,
     budget: Budget,
     growth: Growth,
+    locality: LocalityConfig,
     seed: int,
     checkpointer: Checkpointer,
     progress_every_s: float,
@@ -69,6 +86,9 @@ def es_search(
                 "depth": growth.start_depth,
                 "history": [],
                 "depth_best": [],
+                "growing": True,
+                # The multiplier of the optimizer's perturbation size c_k (see LocalityConfig).
+                "spread": 1.0,
                 "done": False,
                 "tally": None,
             }
@@ -80,21 +100,51 @@ def es_search(
     )
     while not extra["done"]:
         depth = extra["depth"]
+        used = len(tally.trainings)
         population, state = optimizer.ask(state)
+        # tell() estimates with population.c, so the estimate stays that of the perturbations
+        # actually made.
+        population = dataclasses.replace(population, c=population.c * extra["spread"])
         sampled = controller.cfg.decoding is Decoding.sample
-        center_spec = controller.decode(state.theta, depth, seed=state.iteration)
+        center_spec, center_made = controller.decode_decisions(
+            state.theta, depth, seed=state.iteration
+        )
         center = evaluator(center_spec)
         tally.record(center_spec, center, state.iteration)
-        values = []
+        evaluations: list[Evaluation] = [center]
+        # Per member, how many decisions its perturbation changed.
+        changed: list[int] = []
+        # A member's perturbation changed its child if the centre decodes another child with
+        # the member's seed (greedy: the centre's child, whatever the seed).
+        unperturbed = {state.iteration: center_made}
         for j in range(len(population)):
-            spec = controller.decode(
-                population.candidate(j), depth, seed=int(population.seeds[j]) if sampled else 0
-            )
+            if len(tally.trainings) >= budget.child_trainings:
+                break
+            seed_j = int(population.seeds[j]) if sampled else state.iteration
+            spec, made = controller.decode_decisions(population.candidate(j), depth, seed=seed_j)
+            if seed_j not in unperturbed:
+                unperturbed[seed_j] = controller.decode_decisions(state.theta, depth, seed_j)[1]
+            changed.append(grammar.changed_decisions(unperturbed[seed_j], made))
             evaluation = evaluator(spec)
             tally.record(spec, evaluation, state.iteration)
-            values.append(evaluation.reward)
+            evaluations.append(evaluation)
+        values = [e.reward for e in evaluations[1:]]
+        if len(values) < len(population):
+            # The budget ran out inside the iteration: its partial population is not told.
+            extra.update(done=True)
+            tally.decide(
+                f"stop in iteration {state.iteration}: {len(tally.trainings)} child trainings "
+                f"reach the budget of {budget.child_trainings}"
+            )
+            extra["tally"] = tally.to_json()
+            checkpointer.save(state.replace(extra=extra))
+            break
         state, info = optimizer.tell(state, population, np.asarray(values))
-        history = [*extra["history"], max(center.reward, max(values))]
+        moved = sum(n > 0 for n in changed)
+        widen = moved < locality.target * len(population)
+        extra["spread"] *= locality.factor if widen else 1.0 / locality.factor
+        trained = [e.reward for e in evaluations if e.status == "trained"]
+        history = [*extra["history"], max(trained) if trained else None]
         log_metrics(
             {
                 **es_step_metrics(state, info),
@@ -108,7 +158,14 @@ def es_search(
             },
             step=info.iteration,
         )
-        tally.log_iteration(info.iteration, depth, center)
+        tally.log_iteration(
+            info.iteration,
+            depth,
+            center,
+            changed_fraction=moved / len(population),
+            changed_decisions=float(np.mean(changed)),
+            one_or_two_changed=sum(1 <= n <= 2 for n in changed) / len(population),
+        )
         _set_arch_tag(center_spec)
         extra.update(history=history)
         if len(tally.trainings) >= budget.child_trainings:
@@ -120,11 +177,14 @@ def es_search(
         elif state.iteration >= budget.max_iterations:
             extra.update(done=True)
             tally.decide(f"stop: {budget.max_iterations} iterations done")
-        elif _converged(history, growth):
+        elif extra["growing"] and _converged(history, growth):
             _grow(extra, tally, growth, state.iteration)
         extra["tally"] = tally.to_json()
         state = state.replace(extra=extra)
-        checkpointer.save(state)
+        # As random search's (see _child_per_step): after an iteration that used a new child,
+        # and at the end; a resumed search redoes the iterations since, deciding the same.
+        if len(tally.trainings) > used or extra["done"]:
+            checkpointer.save(state)
         progress.update(
             len(tally.trainings), reward=center.reward, best=tally.best_reward, depth=depth
         )
@@ -132,24 +192,34 @@ def es_search(
 
 
 def _grow(extra: dict, tally: Tally, growth: Growth, iteration: int) -> None:
-    depth, best_here = extra["depth"], max(extra["history"])
+    depth, best_here = extra["depth"], _best(extra["history"])
     best_before = max(extra["depth_best"], default=float("-inf"))
     extra["depth_best"] = [*extra["depth_best"], best_here]
     message = f"depth {depth} converged at iteration {iteration} with best reward {best_here:.5f}"
+    best_depth = growth.start_depth + int(np.argmax(extra["depth_best"]))
+    rest = f"stop growing; the rest of the budget at depth {best_depth}"
     if best_here <= best_before + growth.tolerance:
-        extra.update(done=True)
-        tally.decide(f"{message}; no better than the shallower best {best_before:.5f}: stop")
+        extra.update(growing=False, depth=best_depth, history=[])
+        tally.decide(f"{message}; no better than the shallower best {best_before:.5f}: {rest}")
     elif depth >= growth.max_depth:
-        extra.update(done=True)
-        tally.decide(f"{message}; the space allows no deeper network: stop")
+        extra.update(growing=False, history=[])
+        tally.decide(f"{message}; the space allows no deeper network: {rest}")
     else:
         extra.update(depth=depth + 1, history=[])
         tally.decide(f"{message}; grow to {depth + 1} layers")
 
 
+def _random_child(
+    space: SearchSpace, max_depth: int, rng: np.random.Generator
+) -> tuple[ArchSpec, grammar.Decisions]:
+    depth = int(rng.integers(1, max_depth + 1))
+    choose, decisions = grammar.recording(grammar.uniform_chooser(rng))
+    return grammar.decode(space, depth, choose), decisions
+
+
 def random_search(
     space: SearchSpace,
-    evaluator: ChildEvaluator,
+    evaluator: Evaluator,
     budget: Budget,
     max_depth: int,
     seed: int,
@@ -158,43 +228,158 @@ def random_search(
 ) -> Tally:
     """One child per step. `budget.max_iterations` caps the draws, so a space where most
     children are penalised (never trained) still ends."""
-    path = state_dir / "random_state.json"
+
+    def propose(
+        rng: np.random.Generator, population: list[dict]
+    ) -> tuple[ArchSpec, grammar.Decisions]:
+        return _random_child(space, max_depth, rng)
+
+    return _child_per_step(
+        "random search",
+        propose,
+        0,
+        evaluator,
+        budget,
+        seed,
+        state_dir / "random_state.json",
+        progress_every_s,
+    )
+
+
+# (rng, population: the `keep` latest {"decisions", "reward"}, oldest first) → the next child.
+Proposal = Callable[[np.random.Generator, list[dict]], tuple[ArchSpec, grammar.Decisions]]
+
+
+def _child_per_step(
+    name: str,
+    propose: Proposal,
+    keep: int,
+    evaluator: Evaluator,
+    budget: Budget,
+    seed: int,
+    path: Path,
+    progress_every_s: float,
+) -> Tally:
+    """The loop of random search and evolution: propose a child, evaluate it, keep it."""
     if path.exists():
         saved = json.loads(path.read_text())
     else:
         rng = np.random.Generator(np.random.PCG64(seed))
-        saved = {"step": 0, "rng_state": rng.bit_generator.state, "tally": None}
+        saved = {"step": 0, "rng_state": rng.bit_generator.state, "population": [], "tally": None}
     rng = np.random.Generator(np.random.PCG64())
     rng.bit_generator.state = saved["rng_state"]
     tally = Tally.from_json(saved["tally"])
+    population: list[dict] = saved["population"]
     step = saved["step"]
     progress = ProgressLine(
-        budget.child_trainings,
-        "random search",
-        every_s=progress_every_s,
-        start=len(tally.trainings),
+        budget.child_trainings, name, every_s=progress_every_s, start=len(tally.trainings)
     )
     while len(tally.trainings) < budget.child_trainings and step < budget.max_iterations:
-        depth = int(rng.integers(1, max_depth + 1))
-        spec = grammar.decode(space, depth, grammar.uniform_chooser(rng))
+        spec, decisions = propose(rng, population)
         evaluation = evaluator(spec)
+        used = len(tally.trainings)
         tally.record(spec, evaluation, step)
+        if keep:
+            population = [*population, {"decisions": decisions, "reward": evaluation.reward}]
+            population = population[-keep:]
         log_metrics(
             {
                 "search_iteration/reward": evaluation.reward,
-                "search_iteration/depth": len(spec.conv) + len(spec.fc),
+                "search_iteration/depth": len(decisions),
                 "search_iteration/best_reward": tally.best_reward,
                 "search_iteration/child_trainings": len(tally.trainings),
                 "search_iteration/cache_hits": tally.cache_hits,
             },
             step=step,
         )
-        tally.log_iteration(step, depth, evaluation)
+        tally.log_iteration(step, len(decisions), evaluation)
         step += 1
-        saved = {"step": step, "rng_state": rng.bit_generator.state, "tally": tally.to_json()}
-        atomic_write_text(path, json.dumps(saved))
+        # Saved after a step that used a new child, and at the end. A resumed search redoes
+        # the steps since its checkpoint, with the same draws and from the child cache, so it
+        # decides the same; saving after each free step (a penalised or a known child, most
+        # steps in Table 1's space) made the checkpoints the cost of a surrogate search.
+        done = len(tally.trainings) >= budget.child_trainings or step >= budget.max_iterations
+        if len(tally.trainings) > used or done:
+            saved = {
+                "step": step,
+                "rng_state": rng.bit_generator.state,
+                "population": population,
+                "tally": tally.to_json(),
+            }
+            atomic_write_text(path, json.dumps(saved))
         progress.update(len(tally.trainings), best=tally.best_reward)
     return tally
+
+
+def mutate(
+    space: SearchSpace, decisions: grammar.Decisions, max_depth: int, rng: np.random.Generator
+) -> tuple[ArchSpec, grammar.Decisions]:
+    """A child one decision away from the child `decisions` make: one of its decisions (a
+    layer's type or a hyper-parameter) set to another option, or its depth moved by one (a
+    last layer drawn uniformly, or the last layer dropped), each equally likely. Decisions that
+    the change makes impossible (conv layers after a layer turned fc) are drawn uniformly.
+    A change the grammar undoes (a type it does not allow there) is drawn again, up to 100
+    times (a space may hold a single child)."""
+    child = _change_one(space, decisions, max_depth, rng)
+    for _ in range(99):
+        if child[1] != decisions:
+            break
+        child = _change_one(space, decisions, max_depth, rng)
+    return child
+
+
+def _change_one(
+    space: SearchSpace, decisions: grammar.Decisions, max_depth: int, rng: np.random.Generator
+) -> tuple[ArchSpec, grammar.Decisions]:
+    sizes = grammar.heads(space)
+    choices = [(layer, head) for layer, made in enumerate(decisions) for head in made]
+    choices = [(layer, head) for layer, head in choices if sizes[head] > 1]
+    depth = len(decisions)
+    edited = [dict(made) for made in decisions]
+    pick = int(rng.integers(len(choices) + 1))
+    if pick == len(choices):
+        depths = [d for d in (depth - 1, depth + 1) if 1 <= d <= max_depth]
+        depth = int(rng.choice(depths)) if depths else depth
+    else:
+        layer, head = choices[pick]
+        others = [i for i in range(sizes[head]) if i != decisions[layer][head]]
+        edited[layer][head] = int(rng.choice(others))
+    choose, made = grammar.recording(grammar.replaying(edited[:depth], rng))
+    return grammar.decode(space, depth, choose), made
+
+
+def evolution_search(
+    space: SearchSpace,
+    evaluator: Evaluator,
+    budget: Budget,
+    max_depth: int,
+    cfg: EvolutionConfig,
+    seed: int,
+    state_dir: Path,
+    progress_every_s: float,
+) -> Tally:
+    """Aging evolution, one child per step; `budget.max_iterations` caps the steps (penalised
+    children and children found again included), as it caps random search's draws."""
+
+    def propose(
+        rng: np.random.Generator, population: list[dict]
+    ) -> tuple[ArchSpec, grammar.Decisions]:
+        if len(population) < cfg.population:
+            return _random_child(space, max_depth, rng)
+        drawn = rng.integers(len(population), size=cfg.sample)
+        parent = max((population[int(i)] for i in drawn), key=lambda member: member["reward"])
+        return mutate(space, parent["decisions"], max_depth, rng)
+
+    return _child_per_step(
+        "evolution",
+        propose,
+        cfg.population,
+        evaluator,
+        budget,
+        seed,
+        state_dir / "evolution_state.json",
+        progress_every_s,
+    )
 
 
 def _set_arch_tag(spec: ArchSpec) -> None:

@@ -4,7 +4,7 @@ children it trained in order of first use, cache hits, the best child, and its d
 from __future__ import annotations
 
 import logging
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 from gfpas.models.arch import ArchSpec
@@ -30,7 +30,15 @@ class Tally:
         return cls(**data) if data else cls()
 
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        # Shallow copies: the entries are plain JSON already and never change once recorded,
+        # and asdict's deep copy made a search's checkpoints quadratic in its evaluations.
+        return {
+            "trainings": list(self.trainings),
+            "cache_hits": self.cache_hits,
+            "best": self.best,
+            "decisions": list(self.decisions),
+            "iterations": list(self.iterations),
+        }
 
     @property
     def best_reward(self) -> float:
@@ -52,7 +60,10 @@ class Tally:
                 step=len(self.trainings),
             )
 
-    def log_iteration(self, step: int, depth: int, evaluation: Evaluation) -> None:
+    def log_iteration(
+        self, step: int, depth: int, evaluation: Evaluation, **details: float
+    ) -> None:
+        """`details`: what the strategy adds (es: how local its perturbations were)."""
         self.iterations.append(
             {
                 "step": step,
@@ -60,6 +71,7 @@ class Tally:
                 "arch": evaluation.arch,
                 "reward": evaluation.reward,
                 "status": evaluation.status,
+                **details,
             }
         )
 

@@ -29,7 +29,7 @@ from gfpas.driving.scenes import stalled_car_frame
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.models.arch import ArchSpec
-from gfpas.models.cloning import BehaviouralCloning, save_policy
+from gfpas.models.cloning import BehaviouralCloning, load_policy_checkpoint, save_policy
 from gfpas.models.closed_loop import drive_policy
 from gfpas.models.data import DemoDataModule
 from gfpas.tasks import bc
@@ -62,7 +62,7 @@ def registered_policy_name(cfg: DictConfig) -> str:
 def initial_policy(cfg: DictConfig) -> BehaviouralCloning:
     if cfg.task.init is Init.demo:
         checkpoint = bc.ensure_trained(bc.as_bc_config(cfg))
-        return BehaviouralCloning.load_from_checkpoint(checkpoint, weights_only=True)
+        return load_policy_checkpoint(checkpoint, bc.retrain_remedy(checkpoint.parent))
     torch.manual_seed(cfg.seed)
     spec = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
     return BehaviouralCloning(spec.to_dict(), RANDOM_INIT_MEAN, RANDOM_INIT_STD)
@@ -104,8 +104,6 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     identity = {key: container[key] for key in ("model", "task", "optimizer", "seed")}
     state_dir = Path(cfg.paths.state_dir) / "adapt" / digest(identity)
     checkpointer = Checkpointer(state_dir)
-    if not cfg.resume:
-        checkpointer.path.unlink(missing_ok=True)
     setting = setting_name(reward_on)
     tags = {
         "gfpas.model": cfg.model.name,
@@ -127,6 +125,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     scene = stalled_car_frame(domains["target"], task.scene_condition)
     name = f"adapt-{cfg.model.name}-{container['task']['init']}-{setting}"
     with tracked_run(cfg, run_name=name, tags=tags, state_dir=state_dir) as run_id:
+        # Only under the run's lock on the state directory: a run of this config may be live.
+        if not cfg.resume:
+            checkpointer.path.unlink(missing_ok=True)
         # The test split measures Table 4; the demonstrations a demo init learnt from are the
         # inputs of its bc run.
         log_demonstrations(root, ("test",))

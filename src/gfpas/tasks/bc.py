@@ -19,11 +19,18 @@ from omegaconf import DictConfig, OmegaConf
 from gfpas.driving.dataset import episode_seed
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import parameter_count
-from gfpas.models.cloning import BehaviouralCloning, EpochSeeding, LossHistory, r1
+from gfpas.models.cloning import (
+    BehaviouralCloning,
+    ChecksummedCheckpointIO,
+    EpochSeeding,
+    LossHistory,
+    r1,
+)
 from gfpas.models.closed_loop import drive_policy, network_policy
 from gfpas.models.dagger import relabelled_shard
 from gfpas.models.data import DemoDataModule, channel_statistics
 from gfpas.progress import ProgressLine
+from gfpas.stages import stage_lock
 from gfpas.tasks.collect import ensure_dataset
 from gfpas.tracking.logged import DEMO_SPLITS, log_demonstrations, log_policy, version_tags
 from gfpas.tracking.metrics import log_metrics
@@ -76,6 +83,11 @@ def state_dir_of(cfg: DictConfig) -> Path:
     return Path(cfg.paths.state_dir) / "bc" / digest(identity)
 
 
+def retrain_remedy(state_dir: Path) -> str:
+    """What to do about a damaged checkpoint of the training in `state_dir`."""
+    return f"delete {state_dir} and this behavioural cloning is trained again from the start"
+
+
 def as_bc_config(cfg: DictConfig) -> DictConfig:
     """The task=bc config of a later stage's `task.bc` (same model, seed, paths, tracking)."""
     container = OmegaConf.to_container(cfg, resolve=True)
@@ -88,14 +100,17 @@ def ensure_trained(cfg: DictConfig) -> Path:
     """The final checkpoint of the behavioural cloning `cfg` describes, trained (or its killed
     training resumed) first if it has not finished."""
     state_dir = state_dir_of(cfg)
-    if not (state_dir / RESULT_FILE).exists():
-        log.info(
-            "no finished behavioural cloning of model=%s for this config in %s: running task=bc "
-            "first",
-            cfg.model.name,
-            state_dir,
-        )
-        run(cfg)
+    # Sweep jobs (evaluate in both domains, adapt's settings) often need the same training:
+    # the first trains it, the others wait here rather than be refused by its run's lock.
+    with stage_lock(state_dir):
+        if not (state_dir / RESULT_FILE).exists():
+            log.info(
+                "no finished behavioural cloning of model=%s for this config in %s: running "
+                "task=bc first",
+                cfg.model.name,
+                state_dir,
+            )
+            run(cfg)
     return state_dir / "last.ckpt"
 
 
@@ -117,6 +132,8 @@ def _trainer(
             # (seed, e): a resumed training repeats the uninterrupted one exactly.
             EpochSeeding(seed),
         ],
+        # last.ckpt with its checksum, and a resume refused from one damaged since.
+        plugins=[ChecksummedCheckpointIO(retrain_remedy(state_dir))],
         enable_model_summary=False,
         # Lightning's bars redraw per batch; by default EpochMetrics' one line per epoch.
         enable_progress_bar=verbose,

@@ -6,9 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +37,7 @@ from gfpas.progress import ProgressLine
 from gfpas.stages import can_spawn_workers, stage_lock
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
+from gfpas.workers import worker_pool
 
 log = logging.getLogger(__name__)
 
@@ -170,8 +169,7 @@ def build_dataset(
         len(jobs), "collect shards", every_s=progress_every_s, start=len(records)
     )
     if todo and task.workers > 1 and len(todo) > 1 and can_spawn_workers():
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(min(task.workers, len(todo)), mp_context=context) as pool:
+        with worker_pool(min(task.workers, len(todo))) as pool:
             futures = {number: pool.submit(collect_shard, job) for number, job in todo}
             for number, future in futures.items():
                 records[number] = future.result()
@@ -225,7 +223,11 @@ def ensure_dataset(
 def run(cfg: DictConfig) -> dict[str, Any]:
     task = cfg.task
     root = dataset_dir(task, cfg.seed, cfg.paths.data_dir)
-    with tracked_run(cfg, run_name=f"collect-{root.name}", tags={"gfpas.dataset": root.name}):
+    # The dataset directory is the collection's resumable state: a rerun after a kill takes
+    # over (and marks KILLED) the run that wrote its shards, and no two collections share it.
+    with tracked_run(
+        cfg, run_name=f"collect-{root.name}", tags={"gfpas.dataset": root.name}, state_dir=root
+    ):
         summary = build_dataset(task, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
         grid = sample_grid(task, cfg.seed, task.grid_samples)
         grid_path = root / "sample_frames.png"

@@ -13,6 +13,7 @@ config is nested in another task's (bc's under `task.bc` of task=adapt),
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -21,7 +22,26 @@ from omegaconf import MISSING
 from gfpas.adapt.config import ConvergenceConfig, Perturbation
 from gfpas.driving.domains import DomainConfig
 from gfpas.driving.noise_injection import ActionNoiseConfig
-from gfpas.search.config import ChildTrainingConfig, ControllerConfig
+from gfpas.search.config import (
+    ChildTrainingConfig,
+    ControllerConfig,
+    EvolutionConfig,
+    LocalityConfig,
+)
+
+# A name from the config that becomes a path (a file, a directory, an experiment's artifact
+# folder): one plain component, never a way out of where it is put (`/`, `..`, a leading dot).
+PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
+
+def check_plain_name(key: str, value: str) -> None:
+    """Raise ValueError naming `key` unless `value` is a plain name (:data:`PLAIN_NAME`)."""
+    if not PLAIN_NAME.fullmatch(value) or ".." in value:
+        raise ValueError(
+            f"{key}={value!r} is not allowed: it names a file or directory, so it must be a "
+            "plain name: letters, digits, '_', '.' and '-', starting with a letter or digit, "
+            "without '..'"
+        )
 
 
 class BenchObjective(str, Enum):
@@ -168,6 +188,7 @@ class EvaluateTaskConfig:
 class Strategy(str, Enum):
     es = "es"
     random = "random"
+    evolution = "evolution"
 
     def __str__(self) -> str:  # so `${task.strategy}` interpolates as "es", not "Strategy.es"
         return self.value
@@ -179,11 +200,13 @@ class SearchTaskConfig:
     data: CollectTaskConfig = MISSING
     strategy: Strategy = Strategy.es
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    locality: LocalityConfig = field(default_factory=LocalityConfig)
+    evolution: EvolutionConfig = field(default_factory=EvolutionConfig)
     child: ChildTrainingConfig = field(default_factory=ChildTrainingConfig)
     # Distinct children a run may use (trained, or found in the shared cache).
     child_trainings: int = "${preset.search_child_trainings}"  # type: ignore[assignment]
-    # es: controller iterations; random: draws, as many as the ES's evaluations in this many
-    # iterations (penalised children included).
+    # es: controller iterations; random, evolution: draws, as many as the ES's evaluations in
+    # this many iterations (penalised children included).
     max_iterations: int = "${preset.search_iterations}"  # type: ignore[assignment]
     start_depth: int = 1
     # null: as deep as the search space allows.
@@ -192,7 +215,8 @@ class SearchTaskConfig:
     # best before them by no more than `tolerance`.
     window: int = 2
     tolerance: float = 1.0e-4
-    # The best child is written to conf/model/<export_name>.yaml; null to skip.
+    # The best child is written to conf/model/<export_name>.yaml under paths.root_dir; null
+    # to skip. Never the name of a model the checkout ships (gfpas.schema.validate).
     export_name: str | None = None
 
     def __post_init__(self) -> None:
@@ -207,6 +231,8 @@ class SearchTaskConfig:
             )
         if self.tolerance < 0:
             raise ValueError(f"task.tolerance={self.tolerance!r} is not allowed: must be >= 0")
+        if self.export_name is not None:
+            check_plain_name("task.export_name", self.export_name)
 
 
 # The domains task=adapt may reward a policy in (`task.reward_on`).
@@ -246,7 +272,8 @@ class AdaptTaskConfig:
     convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)
     stop_at_convergence: bool = True
     # lockstep: one batched forward per step for the population (evaluation.backend=process
-    # splits it across evaluation.workers processes); one_at_a_time: the reference.
+    # splits it across evaluation.workers processes); one_at_a_time: the reference, serial
+    # backend only (validation refuses it with process).
     rollout: Rollout = Rollout.lockstep
     scene_condition: str = "rain_night"
 

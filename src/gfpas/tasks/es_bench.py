@@ -29,8 +29,6 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     center_value = objectives.get(name, noise_free=True)
     theta0 = objectives.start_point(name, task.dim)
     checkpointer = Checkpointer(state_dir(cfg), every=task.checkpoint_every)
-    if not cfg.resume and checkpointer.path.exists():
-        checkpointer.path.unlink()
     optimizer = GradientFreeOptimizer(optimizer_cfg)
     tags = {
         "gfpas.objective": name,
@@ -43,6 +41,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         tracked_run(cfg, run_name, tags, state_dir=checkpointer.directory) as run_id,
         make_backend(cfg.evaluation.backend.value, cfg.evaluation.workers) as backend,
     ):
+        # Only under the run's lock on the state directory: a run of this config may be live.
+        if not cfg.resume:
+            checkpointer.path.unlink(missing_ok=True)
 
         def on_step(state, info) -> None:
             metrics = es_step_metrics(state, info)

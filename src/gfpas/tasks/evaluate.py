@@ -29,7 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 from PIL import Image
 
 from gfpas.models.arch import ArchSpec
-from gfpas.models.cloning import BehaviouralCloning
+from gfpas.models.cloning import BehaviouralCloning, load_policy_checkpoint
 from gfpas.models.closed_loop import drive_policy
 from gfpas.tasks import bc
 from gfpas.tracking.logged import MODEL_URI_SCHEMES, is_model_uri, load_policy
@@ -75,9 +75,14 @@ def load_evaluated_policy(cfg: DictConfig) -> tuple[BehaviouralCloning, str, str
         mlflow.set_tracking_uri(tracking_uri(cfg))
         return load_policy(given), given, "mlflow"
     checkpoint = resolve_checkpoint(cfg)
-    model = BehaviouralCloning.load_from_checkpoint(
-        checkpoint, map_location="cpu", weights_only=True
-    )
+    if given is None:
+        remedy = bc.retrain_remedy(checkpoint.parent)
+    else:
+        remedy = (
+            f"make task.policy={given!r} again with the task that wrote it, or copy it with "
+            "its checksum file"
+        )
+    model = load_policy_checkpoint(checkpoint, remedy, map_location="cpu")
     return model, str(checkpoint), "bc" if given is None else "checkpoint"
 
 

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import logging
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
@@ -15,6 +13,7 @@ from gfpas.driving.rollout import expert_policy, run_episode
 from gfpas.driving.safety import SafetyCounters
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
+from gfpas.workers import worker_pool
 
 log = logging.getLogger(__name__)
 
@@ -37,8 +36,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     with tracked_run(
         cfg, run_name=f"expert-{cfg.domain.name}", tags={"gfpas.domain": cfg.domain.name}
     ):
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(len(chunks), mp_context=context) as pool:
+        with worker_pool(len(chunks)) as pool:
             results = [
                 r for chunk in pool.map(_drive, [(domain, c) for c in chunks]) for r in chunk
             ]

@@ -1,10 +1,11 @@
 """task=search: architecture search from demonstrations (paper Sec. 3.2).
 
 `task.strategy=es` trains the RNN controller with the gradient-free engine and grows the
-child layer by layer; `random` samples the same space under the same budget of child
-trainings. Children are trained once per (ArchSpec, dataset, training config) into a cache
-shared by all searches; the search itself checkpoints every iteration and resumes. The best
-child is exported as a `model/` config (conf/model/<export_name>.yaml under paths.root_dir).
+child layer by layer; `random` samples the same space and `evolution` runs regularised
+(aging) evolution over it, under the same budget of child trainings. Children are trained
+once per (ArchSpec, dataset, training config) into a cache shared by all searches; the search
+itself checkpoints every iteration and resumes. The best child is exported as a `model/`
+config (conf/model/<export_name>.yaml under paths.root_dir).
 """
 
 from __future__ import annotations
@@ -25,9 +26,9 @@ from gfpas.models.data import DemoDataModule, channel_statistics
 from gfpas.models.space import SearchSpace
 from gfpas.search import grammar
 from gfpas.search.children import ChildTrainer, ChildTrainingConfig
-from gfpas.search.controller import Controller, ControllerConfig
-from gfpas.search.evaluate import ChildEvaluator
-from gfpas.search.loop import Budget, Growth, es_search, random_search
+from gfpas.search.controller import Controller
+from gfpas.search.evaluate import ChildEvaluator, Evaluator
+from gfpas.search.loop import Budget, Growth, es_search, evolution_search, random_search
 from gfpas.search.reward import RewardConfig
 from gfpas.search.tally import Tally
 from gfpas.tasks.collect import ensure_dataset
@@ -48,24 +49,55 @@ def export_model(tally: Tally, name: str, space: SearchSpace, root_dir: str, not
     return path
 
 
+def run_strategy(cfg: DictConfig, evaluator: Evaluator, state_dir: Path) -> Tally:
+    """The search `cfg.task.strategy` names, scored by `evaluator` (trained children, or the
+    benchmark's surrogate), resuming from and checkpointing to `state_dir`."""
+    task = cfg.task
+    space: SearchSpace = OmegaConf.to_object(cfg.search_space)
+    max_depth = task.max_depth or grammar.max_depth(space)
+    if task.strategy is Strategy.es:
+        optimizer_cfg: OptimizerConfig = OmegaConf.to_object(cfg.optimizer)
+        return es_search(
+            Controller(space, OmegaConf.to_object(task.controller)),
+            GradientFreeOptimizer(optimizer_cfg),
+            evaluator,
+            Budget(task.child_trainings, task.max_iterations),
+            Growth(task.start_depth, max_depth, task.window, task.tolerance),
+            OmegaConf.to_object(task.locality),
+            cfg.seed,
+            Checkpointer(state_dir),
+            cfg.progress_every_s,
+        )
+    # As many draws as the ES makes evaluations in its iterations (2K + 1 each).
+    draws = Budget(task.child_trainings, task.max_iterations * (2 * cfg.optimizer.population + 1))
+    if task.strategy is Strategy.random:
+        return random_search(
+            space, evaluator, draws, max_depth, cfg.seed, state_dir, cfg.progress_every_s
+        )
+    return evolution_search(
+        space,
+        evaluator,
+        draws,
+        max_depth,
+        OmegaConf.to_object(task.evolution),
+        cfg.seed,
+        state_dir,
+        cfg.progress_every_s,
+    )
+
+
 def run(cfg: DictConfig) -> dict[str, Any]:
     task = cfg.task
     # The nodes are structured (their schemas are in the defaults), so these are dataclasses.
     space: SearchSpace = OmegaConf.to_object(cfg.search_space)
     reward_cfg: RewardConfig = OmegaConf.to_object(cfg.reward)
     child_cfg: ChildTrainingConfig = OmegaConf.to_object(task.child)
-    controller_cfg: ControllerConfig = OmegaConf.to_object(task.controller)
     root = ensure_dataset(task.data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
     container = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
     # The optimizer too for random search: its population sets the number of draws.
     keys = ("task", "reward", "search_space", "optimizer", "seed")
     identity = {key: container[key] for key in keys}
     state_dir = Path(cfg.paths.state_dir) / "search" / digest(identity)
-    if not cfg.resume:  # start over; the shared child cache stays
-        for name in ("es_state.npz", "random_state.json"):
-            (state_dir / name).unlink(missing_ok=True)
-    max_depth = task.max_depth or grammar.max_depth(space)
-    budget = Budget(task.child_trainings, task.max_iterations)
     strategy = container["task"]["strategy"]
     tags = {
         "gfpas.search.strategy": strategy,
@@ -78,37 +110,18 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     with tracked_run(
         cfg, run_name=f"search-{strategy}-{space.name}", tags=tags, state_dir=state_dir
     ) as run_id:
+        # Start over only under the run's lock on the state directory (a run of this config
+        # may be live); the shared child cache stays.
+        if not cfg.resume:
+            for name in ("es_state.npz", "random_state.json", "evolution_state.json"):
+                (state_dir / name).unlink(missing_ok=True)
         # Children train on train and are scored on val; the test split stays unused.
         log_demonstrations(root, ("train", "val"))
         stats = channel_statistics(DemoDataModule(root).splits["train"], seed=cfg.seed)
         trainer = ChildTrainer(
             root, stats, child_cfg, Path(cfg.paths.state_dir) / "search" / "children", cfg.seed
         )
-        evaluator = ChildEvaluator(trainer, reward_cfg)
-        if task.strategy is Strategy.es:
-            optimizer_cfg: OptimizerConfig = OmegaConf.to_object(cfg.optimizer)
-            tally = es_search(
-                Controller(space, controller_cfg),
-                GradientFreeOptimizer(optimizer_cfg),
-                evaluator,
-                budget,
-                Growth(task.start_depth, max_depth, task.window, task.tolerance),
-                cfg.seed,
-                Checkpointer(state_dir),
-                cfg.progress_every_s,
-            )
-        else:
-            # As many draws as the ES makes evaluations in its iterations (2K + 1 each).
-            draws = task.max_iterations * (2 * cfg.optimizer.population + 1)
-            tally = random_search(
-                space,
-                evaluator,
-                Budget(task.child_trainings, draws),
-                max_depth,
-                cfg.seed,
-                state_dir,
-                cfg.progress_every_s,
-            )
+        tally = run_strategy(cfg, ChildEvaluator(trainer, reward_cfg), state_dir)
         result = _finish(cfg, tally, space, strategy, run_id)
     return result
 

@@ -25,3 +25,20 @@ def git_commit(root: str | Path = _SOURCE) -> tuple[str, bool]:
     except (OSError, subprocess.CalledProcessError):
         return "unknown", False
     return sha, bool(dirty)
+
+
+def is_tracked(path: str | Path) -> bool:
+    """Whether git tracks file `path` in its checkout; True where git cannot tell (no git, no
+    checkout): callers ask to protect shipped files, and err on the side of protecting."""
+    path = Path(path)
+    try:
+        listed = subprocess.run(
+            ["git", "ls-files", "--", path.name],
+            cwd=path.parent,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return True
+    return bool(listed.strip())

@@ -17,7 +17,8 @@ METRICS: dict[str, str] = {
     "es/best_value": "Largest measurement seen so far in the run (over all perturbed candidates).",
     "es/gradient_norm": "Euclidean norm of the gradient estimate before the update rule.",
     "es/step_size": "Gain a_k of the iteration (SGD step, or Adam's learning rate).",
-    "es/perturbation_size": "Gain c_k: candidates are θ ± c_k·Δ.",
+    "es/perturbation_size": "Gain c_k: candidates are θ ± c_k·Δ (task=search with "
+    "task.locality: c_k adapted to how many members decode a different child).",
     "es/evaluations": "Objective evaluations so far in the run (2K per iteration).",
     "es/wall_time_s": "Seconds spent in ask, evaluation and tell so far, summed across resumes.",
     # task=es_bench, per iteration.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -48,6 +49,39 @@ def absolute_tracking_uri(uri: str, base: str | Path) -> str:
         path = Path(parsed.path if parsed.scheme else uri)
         return (path if path.is_absolute() else (base / path).resolve()).as_uri()
     return uri
+
+
+# The stores this process has made sure of: the check costs a query, and is needed once.
+_ENSURED: set[str] = set()
+
+
+def ensure_store(uri: str) -> None:
+    """Create the store at `uri` if it does not exist yet, one process at a time.
+
+    MLflow creates a sqlite store's tables by running its schema migrations in whichever
+    process first opens it; two processes opening a fresh store together both migrate and one
+    dies ("table ... already exists", "duplicate column name"). Under an exclusive lock on
+    `<db>.lock` the first creates it and the others, waiting, find it made. Other stores
+    (a server, files) need no such care.
+    """
+    if uri in _ENSURED or not uri.startswith("sqlite:///"):
+        return
+    from mlflow.tracking import MlflowClient
+    from sqlalchemy.exc import DatabaseError
+
+    db = Path(uri[len("sqlite:///") :])
+    db.parent.mkdir(parents=True, exist_ok=True)
+    with open(db.with_name(f"{db.name}.lock"), "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            MlflowClient(uri).search_experiments(max_results=1)
+        except DatabaseError as error:  # sqlite's "file is not a database", "malformed", ...
+            raise RuntimeError(
+                f"tracking store {db} is not a readable sqlite database ({error.orig}): move "
+                "it aside (a new store is then made in its place), or point tracking.uri or "
+                "MLFLOW_TRACKING_URI at another store"
+            ) from error
+    _ENSURED.add(uri)
 
 
 # MLflow 3 opens an experiment on its GenAI landing page unless it is tagged with its kind;

@@ -3,21 +3,27 @@
 Job callbacks run inside the launcher's workers, so the parent's id travels explicitly, in a
 file in the sweep directory that each job reads (:func:`gfpas.tracking.run.sweep_parent_run_id`).
 When a job fails, Hydra's basic sweeper re-raises after the batch and `on_multirun_end` never
-runs, so `on_job_end` marks the parent FAILED itself.
+runs, so `on_job_end` marks the parent FAILED itself. A sweep process killed outright leaves
+its parent RUNNING; the next run of the same sweep marks it KILLED (`on_multirun_start`).
 """
 
 from __future__ import annotations
 
 import json
+import os
+import socket
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from gfpas.tracking.store import ensure_experiment
+from gfpas.tracking.store import ensure_experiment, ensure_store
+
+if TYPE_CHECKING:
+    from mlflow.tracking import MlflowClient
 
 # Hydra builds this callback on every start (`python -m gfpas task=describe` too), and MLflow,
 # which gfpas.tracking.run imports, takes over a second to import: the hooks import it when a
@@ -35,6 +41,37 @@ def _read_parent(config: DictConfig) -> dict[str, str] | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
+def _process_is_gone(tags: dict[str, str]) -> bool:
+    """Whether the sweep process a parent run's tags name has ended: only provable on the host
+    it ran on, and for a run that names its process (older ones do not)."""
+    if tags.get("gfpas.host") != socket.gethostname() or "gfpas.pid" not in tags:
+        return False
+    try:
+        os.kill(int(tags["gfpas.pid"]), 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        pass  # alive: another user's process, which took the pid
+    return False
+
+
+def close_stale_parents(client: MlflowClient, experiment_id: str, tags: dict[str, str]) -> None:
+    """Mark KILLED the RUNNING parents (and their RUNNING jobs) of earlier runs of this sweep
+    (same task, preset and overrides) whose process is gone: a sweep killed outright."""
+    query = "attributes.status = 'RUNNING' and tags.`gfpas.role` = 'sweep'"
+    for parent in client.search_runs([experiment_id], query):
+        # Compared here, not in the filter string: overrides may hold quotes.
+        same_sweep = all(parent.data.tags.get(key) == value for key, value in tags.items())
+        if not (same_sweep and _process_is_gone(parent.data.tags)):
+            continue
+        jobs = client.search_runs(
+            [experiment_id],
+            f"tags.mlflow.parentRunId = '{parent.info.run_id}' and attributes.status = 'RUNNING'",
+        )
+        for run in [*jobs, parent]:
+            client.set_terminated(run.info.run_id, "KILLED")
+
+
 class MlflowSweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         if not config.tracking.enabled:
@@ -44,6 +81,7 @@ class MlflowSweepCallback(Callback):
         from gfpas.tracking.run import tracking_uri
 
         uri = tracking_uri(config)
+        ensure_store(uri)
         client = MlflowClient(uri)
         experiment_id = ensure_experiment(
             client,
@@ -53,16 +91,22 @@ class MlflowSweepCallback(Callback):
             config.tracking.description,
         )
         sweep_dir = Path(config.hydra.sweep.dir)
-        overrides = " ".join(config.hydra.overrides.task)
+        tags = {
+            "gfpas.role": "sweep",
+            "gfpas.task": str(config.task.name),
+            "gfpas.preset": str(config.preset.name),
+            "gfpas.overrides": " ".join(config.hydra.overrides.task),
+        }
+        close_stale_parents(client, experiment_id, tags)
         run = client.create_run(
             experiment_id,
             run_name=f"sweep {sweep_dir.parent.name}/{sweep_dir.name}",
             tags={
-                "gfpas.role": "sweep",
-                "gfpas.task": str(config.task.name),
-                "gfpas.preset": str(config.preset.name),
-                "gfpas.overrides": overrides,
+                **tags,
                 "gfpas.sweep_dir": str(sweep_dir),
+                # Who runs the sweep, so that a later run of it can tell this one was killed.
+                "gfpas.host": socket.gethostname(),
+                "gfpas.pid": str(os.getpid()),
             },
         )
         sweep_dir.mkdir(parents=True, exist_ok=True)

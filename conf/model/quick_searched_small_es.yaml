@@ -3,7 +3,7 @@ defaults:
   - /schema/model@_here_
   - _self_
 
-name: searched_small_es
+name: quick_searched_small_es
 search_space: paper
 conv:
 - filter_height: 5

@@ -1,0 +1,185 @@
+"""The search strategies (task.strategy=es|random|evolution) on the surrogate objective
+(gfpas.search.surrogate), where child-training noise is not the obstacle, at the settings of
+`+experiment=search_small` (Table 1's space, PilotNet's 252,241-parameter budget).
+
+Two tables:
+
+1. Locality of the ES controller: at each depth, over controllers drawn from the paper's
+   Laplace(0, 0.07) initialisation, how many of an iteration's 2K perturbed controllers decode
+   a child other than the centre's, how many decisions they change, and how often one update
+   (told the surrogate's rewards) changes the centre's child; for the search's optimizer config
+   (conf/optimizer/search.yaml) and for the paper's noise with Adam (optimizer=laplace).
+2. Per strategy, mean ± sd over seeds of the best reward after 25/50/100/200 distinct children
+   (the budget unit of every strategy), and the mean number of children each needs to reach
+   random search's best at 200 on the same seed (a seed that never does counts as 201).
+
+Seed s runs every strategy with seed s on the surrogate drawn with seed 1000 + s.
+
+    python benchmarks/search_strategies.py [--seeds 10] [--budget 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig, OmegaConf
+
+from gfpas.app import CONF_DIR
+from gfpas.es.engine import GradientFreeOptimizer
+from gfpas.search import grammar
+from gfpas.search.controller import Controller
+from gfpas.search.surrogate import SurrogateEvaluator
+from gfpas.search.tally import Tally
+from gfpas.tasks.search import run_strategy
+
+# Name → overrides of `+experiment=search_small`; es-sample: the ES with sampled decoding.
+STRATEGIES = {
+    "es": ["task.strategy=es"],
+    "es-sample": ["task.strategy=es", "task.controller.decoding=sample"],
+    "random": ["task.strategy=random"],
+    "evolution": ["task.strategy=evolution"],
+}
+CHECKPOINTS = (25, 50, 100, 200)
+SURROGATE_SEED_OFFSET = 1000
+
+
+def search_config(*overrides: str) -> DictConfig:
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(
+            config_name="config",
+            overrides=["+experiment=search_small", "tracking.enabled=false", *overrides],
+        )
+
+
+def search(cfg: DictConfig, budget: int) -> tuple[np.ndarray, Tally]:
+    """The run's tally, and its best reward after each of its first `budget` distinct
+    children (the last value carried on if the strategy stopped early)."""
+    space = OmegaConf.to_object(cfg.search_space)
+    evaluator = SurrogateEvaluator(
+        space, OmegaConf.to_object(cfg.reward), cfg.seed + SURROGATE_SEED_OFFSET
+    )
+    with tempfile.TemporaryDirectory() as state_dir:
+        tally = run_strategy(cfg, evaluator, Path(state_dir))
+    rewards = [t["reward"] for t in tally.trainings]
+    curve = np.maximum.accumulate(np.asarray(rewards, dtype=float))
+    return np.concatenate([curve, np.full(budget - curve.size, curve[-1])])[:budget], tally
+
+
+def locality(optimizer: str, depths: tuple[int, ...], centres: int) -> list[str]:
+    """Table 1's rows for one optimizer config ("" for the search's own)."""
+    cfg = search_config(f"optimizer={optimizer}") if optimizer else search_config()
+    space = OmegaConf.to_object(cfg.search_space)
+    controller = Controller(space, OmegaConf.to_object(cfg.task.controller))
+    engine = GradientFreeOptimizer(OmegaConf.to_object(cfg.optimizer))
+    evaluator = SurrogateEvaluator(space, OmegaConf.to_object(cfg.reward), SURROGATE_SEED_OFFSET)
+    rows = []
+    for depth in depths:
+        decisions, changed, moved = [], [], []
+        for seed in range(centres):
+            state = engine.init(controller.initial_weights(seed), seed)
+            population, state = engine.ask(state)
+            _, centre = controller.decode_decisions(state.theta, depth)
+            decisions.append(sum(map(len, centre)))
+            values = []
+            for j in range(len(population)):
+                spec, made = controller.decode_decisions(population.candidate(j), depth)
+                changed.append(grammar.changed_decisions(centre, made))
+                values.append(evaluator(spec).reward)
+            state, _ = engine.tell(state, population, np.asarray(values))
+            moved.append(controller.decode_decisions(state.theta, depth)[1] != centre)
+        n = np.asarray(changed)
+        rows.append(
+            f"{optimizer or 'search':<9} {depth:>5} {np.mean(decisions):>9.1f} "
+            f"{np.mean(n > 0):>8.2f} {n.mean():>8.2f} {np.mean((n >= 1) & (n <= 2)):>8.2f} "
+            f"{np.mean(moved):>10.2f}"
+        )
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--budget", type=int, default=200)
+    parser.add_argument("--centres", type=int, default=20)
+    parser.add_argument("--max-iterations", type=int, default=1000)
+    args = parser.parse_args()
+
+    print("Locality of the ES controller's perturbations (per centre: one iteration, 2K members)")
+    print(
+        f"{'optimizer':<9} {'depth':>5} {'decisions':>9} {'differ':>8} {'changed':>8} "
+        f"{'1-2':>8} {'step moves':>10}"
+    )
+    for optimizer in ("", "laplace"):
+        for row in locality(optimizer, (1, 2, 4, 8), args.centres):
+            print(row)
+
+    checkpoints = [n for n in CHECKPOINTS if n <= args.budget]
+    curves: dict[str, np.ndarray] = {}
+    seconds: dict[str, float] = {}
+    during: list[str] = []
+    for strategy, overrides in STRATEGIES.items():
+        started = time.perf_counter()
+        runs = [
+            search(
+                search_config(
+                    *overrides,
+                    f"task.child_trainings={args.budget}",
+                    # ES iterations (random, evolution: 2K + 1 draws each): a cap that an ES
+                    # revisiting known children for long reaches before the budget.
+                    f"task.max_iterations={args.max_iterations}",
+                    f"seed={seed}",
+                ),
+                args.budget,
+            )
+            for seed in range(args.seeds)
+        ]
+        seconds[strategy] = time.perf_counter() - started
+        curves[strategy] = np.stack([curve for curve, _ in runs])
+        iterations = [i for _, tally in runs for i in tally.iterations]
+        if "changed_fraction" in iterations[0]:
+            stats = [
+                np.mean([i[key] for i in iterations])
+                for key in ("changed_fraction", "changed_decisions", "one_or_two_changed")
+            ]
+            ended = [len(tally.trainings) < args.budget for _, tally in runs]
+            during.append(
+                f"{strategy:<10} {len(iterations):>10} {stats[0]:>8.2f} {stats[1]:>8.2f} "
+                f"{stats[2]:>8.2f} {sum(ended):>13}"
+            )
+    print(
+        "\nLocality during the searches (mean over all iterations of all seeds; 'stopped "
+        "early': seeds whose ES reached --max-iterations before the budget)"
+    )
+    print(
+        f"{'strategy':<10} {'iterations':>10} {'differ':>8} {'changed':>8} {'1-2':>8} "
+        f"{'stopped early':>13}"
+    )
+    print("\n".join(during))
+
+    target = curves["random"][:, -1]
+    print(
+        f"\nBest reward after N distinct children, mean ± sd over {args.seeds} seeds; "
+        f"'to random@{args.budget}': children needed to reach random search's best at "
+        f"{args.budget} on the same seed (never: counted as {args.budget + 1})"
+    )
+    header = " ".join(f"{f'N={n}':>17}" for n in checkpoints)
+    print(f"{'strategy':<10} {header} {f'to random@{args.budget}':>16} {'reached':>8} {'s':>6}")
+    for strategy, curve in curves.items():
+        cells = " ".join(
+            f"{curve[:, n - 1].mean():>8.5f} ± {curve[:, n - 1].std():.5f}" for n in checkpoints
+        )
+        reached = curve >= target[:, None]
+        needed = np.where(reached.any(axis=1), reached.argmax(axis=1) + 1, args.budget + 1)
+        print(
+            f"{strategy:<10} {cells} {needed.mean():>16.1f} "
+            f"{f'{reached.any(axis=1).sum()}/{args.seeds}':>8} {seconds[strategy]:>6.1f}"
+        )
+
+
+if __name__ == "__main__":
+    main()
