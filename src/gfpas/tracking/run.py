@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from gfpas.termination import Terminated
 from gfpas.tracking.git import git_commit
 from gfpas.tracking.params import config_hash, flatten, resolved_container
-from gfpas.tracking.store import absolute_tracking_uri, ensure_experiment, ensure_store
+from gfpas.tracking.store import absolute_tracking_uri, ensure_store, open_experiment
 
 PARENT_RUN_FILE = "mlflow_parent_run.json"
 # Beside a run's checkpoints: the MLflow run that last wrote them.
@@ -144,16 +144,8 @@ def tracked_run(
             yield None
             return
         uri = tracking_uri(cfg)
-        ensure_store(uri)
+        client, experiment_id = open_experiment(uri, cfg.tracking, cfg.task.name)
         mlflow.set_tracking_uri(uri)
-        client = MlflowClient(uri)
-        experiment_id = ensure_experiment(
-            client,
-            cfg.tracking.experiment,
-            cfg.tracking.artifact_root,
-            cfg.task.name,
-            cfg.tracking.description,
-        )
         resume_tags = _take_over_from(client, state_dir) if state_dir is not None else {}
         commit, dirty = git_commit()
         all_tags = {

@@ -5,7 +5,7 @@ from __future__ import annotations
 import fcntl
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 from urllib.parse import urlparse
 
 if TYPE_CHECKING:
@@ -148,3 +148,16 @@ def ensure_experiment(
         if tags.get(key) != value:
             client.set_experiment_tag(experiment_id, key, value)
     return experiment_id
+
+
+def open_experiment(uri: str, tracking: Any, task: str) -> tuple[MlflowClient, str]:
+    """A client of the store at `uri` (created first if new) and the id of the experiment that
+    `tracking` (a `tracking` config) names, for a run of `task`."""
+    from mlflow.tracking import MlflowClient
+
+    ensure_store(uri)
+    client = MlflowClient(uri)
+    experiment_id = ensure_experiment(
+        client, tracking.experiment, tracking.artifact_root, task, tracking.description
+    )
+    return client, experiment_id

@@ -20,7 +20,7 @@ from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from gfpas.tracking.store import ensure_experiment, ensure_store
+from gfpas.tracking.store import open_experiment
 
 if TYPE_CHECKING:
     from mlflow.tracking import MlflowClient
@@ -76,20 +76,11 @@ class MlflowSweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         if not config.tracking.enabled:
             return
-        from mlflow.tracking import MlflowClient
 
         from gfpas.tracking.run import tracking_uri
 
         uri = tracking_uri(config)
-        ensure_store(uri)
-        client = MlflowClient(uri)
-        experiment_id = ensure_experiment(
-            client,
-            config.tracking.experiment,
-            config.tracking.artifact_root,
-            config.task.name,
-            config.tracking.description,
-        )
+        client, experiment_id = open_experiment(uri, config.tracking, config.task.name)
         sweep_dir = Path(config.hydra.sweep.dir)
         tags = {
             "gfpas.role": "sweep",
