@@ -12,7 +12,7 @@ from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, has_converged
 from gfpas.adapt.loop import AdaptPlan, adapt, episode_jobs
 from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
 from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
-from gfpas.driving.dataset import LABELS
+from gfpas.driving.actions import LABELS
 from gfpas.driving.domains import DomainConfig
 from gfpas.driving.env import as_domain
 from gfpas.driving.rollout import Episode

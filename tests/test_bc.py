@@ -153,3 +153,22 @@ def test_a_dagger_round_trains_on_the_demonstrations_plus_the_relabelled_frames(
     assert bc.state_dir_of(cfg) != bc.state_dir_of(make_cfg(*TINY, "task.epochs=2"))
     with pytest.raises(ValueError, match=r"task\.dagger\.episodes=0"):
         schema.validate(make_cfg(*TINY, "task.dagger.rounds=1", "task.dagger.episodes=0"))
+
+
+def test_a_cosine_schedule_decays_the_rate_to_zero_over_all_epochs_and_resumes(make_cfg, store):
+    from gfpas.models.cloning import load_policy_checkpoint
+    from gfpas.tasks import bc
+
+    cfg = make_cfg(*TINY, "task.epochs=2", "task.lr_schedule=cosine", "task.balance.share=0.3")
+    result = run_task(cfg)
+    checkpoint = torch.load(bc.state_dir_of(cfg) / "last.ckpt", weights_only=True)
+    (schedule,) = checkpoint["lr_schedulers"]
+    assert schedule["T_max"] == 2 and schedule["last_epoch"] == 2
+    # After the last epoch's step the rate is cos(pi)'s: zero.
+    assert checkpoint["optimizer_states"][0]["param_groups"][0]["lr"] == pytest.approx(0.0)
+    assert load_policy_checkpoint(Path(result["checkpoint"]), "retrain").hparams.cosine_epochs == 2
+    # Schedule and balance are part of the training's identity.
+    constant = make_cfg(
+        *TINY, "task.epochs=2", "task.lr_schedule=constant", "task.balance.share=0.3"
+    )
+    assert bc.state_dir_of(cfg) != bc.state_dir_of(constant)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import gfpas.driving  # noqa: F401  (registers gfpas/Drive-v0)
-from gfpas.driving.camera import EGO, GAUGE, TRAFFIC
+from gfpas.driving.camera import EGO, GAUGE, TRAFFIC, TRAIL
 from gfpas.driving.env import MAX_SPEED
 from tests.driving_helpers import clear_traffic, make_env, place
 
@@ -95,3 +95,30 @@ def test_the_speed_gauge_grows_with_speed_and_survives_the_weather():
     assert lit == sorted(lit) and len(set(lit)) == 4
     assert lit[0] == 0 and lit[-1] == spec.width
     assert lit[2] == round(spec.width * 25.0 / spec.gauge_max_speed)
+
+
+@pytest.mark.parametrize("car_speed", [15.0, 25.0, 32.0])
+def test_a_cars_streak_shows_how_fast_the_ego_closes_on_it(car_speed):
+    env = make_env()
+    env.reset(seed=5)
+    clear_traffic(env, keep=1)
+    ego, car = env.road.vehicles
+    s, _ = ego.lane.local_coordinates(ego.position)
+    place(env, car, ego.lane_index, s + 30.0)
+    ego.speed, car.speed = 25.0, car_speed
+    car.heading = ego.heading
+    spec = env.camera.spec
+    row = env.render_clean()[spec.height // 2]
+    streak = np.flatnonzero(np.all(row == TRAIL, axis=1))
+    body = np.flatnonzero(np.all(row == TRAFFIC, axis=1))
+    closing = 25.0 - car_speed
+    if closing == 0:
+        assert streak.size == 0  # equal speeds: nothing moves relative to the ego
+        return
+    # The streak is the body swept to where it will be `trail_s` on, relative to the ego.
+    expected = abs(closing) * spec.trail_s * spec.forward_pixels_per_meter
+    assert abs(streak.size - expected) <= 2
+    if closing > 0:  # closing in: the streak points back at the ego
+        assert streak.max() < body.min()
+    else:
+        assert streak.min() > body.max()

@@ -9,6 +9,9 @@ defaults:
 epochs: ${preset.bc_epochs}
 batch_size: 64
 lr: 1.0e-3
+# cosine: Adam's rate decays from lr to 0 over all epochs (DAgger's included); the final
+# weights drove better in closed loop (docs/models.md). constant: the paper's Adam.
+lr_schedule: cosine
 num_workers: 0
 eval_episodes: ${preset.bc_eval_episodes}
 # DAgger rounds after the first `epochs`: the network drives `episodes` source episodes, the
@@ -17,3 +20,10 @@ dagger:
   rounds: ${preset.bc_dagger_rounds}
   episodes: ${preset.bc_dagger_episodes}
   epochs: 2
+# Hard braking (expert brake >= 0.5) is about 1 % of the highway's frames: under plain
+# shuffling the network learns to coast into the car ahead. `share` > 0 draws each epoch with
+# replacement so that those frames make up that share of it (0: plain shuffling).
+balance:
+  label: brake
+  threshold: 0.5
+  share: 0.2

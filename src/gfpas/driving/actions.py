@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+# The action's components, in order: the three regression targets.
+LABELS = ("steering", "throttle", "brake")
 MAX_ACCELERATION = 5.0  # m/s², highway-env's default acceleration_range
 MAX_STEERING = np.pi / 4  # rad, highway-env's default steering_range
 

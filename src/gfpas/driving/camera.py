@@ -7,7 +7,11 @@ desired gap of 70 m at the 40 m/s top speed, 47.5 m at the 25 m/s source traffic
 10 m behind; 4 px/m sideways, so lanes keep their width on screen. The expert's throttle,
 brake and steering gains all depend on speed, so the frame carries it: a dashboard bar in the
 bottom `gauge_rows` rows whose length is speed / `gauge_max_speed` of the width (drawn after
-the weather, as a lit dashboard would be).
+the weather, as a lit dashboard would be). IDM brakes for the car ahead by the gap and by how
+fast it closes (its desired gap grows by v·Δv / 2√(ab), 28 m when the ego at 24 m/s closes
+on a car at 15 m/s), and one frame shows positions, not speeds: each car therefore trails a
+motion streak to where it will be relative to the ego `trail_s` seconds on (toward the ego
+for a car it is closing on, away for one pulling away, none at equal speed).
 The frame is drawn directly in the ego's frame with OpenCV (road surfaces, markings, cars),
 which is cheaper than rendering highway-env's world-aligned view and rotating it.
 Colours follow highway-env's: the ego is yellow, traffic blue, crashed cars red.
@@ -15,11 +19,11 @@ Colours follow highway-env's: the ego is yellow, traffic blue, crashed cars red.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import cv2
 import numpy as np
 from highway_env.road.lane import AbstractLane, CircularLane, LineType, StraightLane
+
+from gfpas.driving.frame import CameraSpec
 
 GRASS = (70, 115, 55)
 ROAD = (100, 100, 100)
@@ -27,6 +31,7 @@ MARKING = (235, 235, 235)
 EGO = (235, 200, 40)
 TRAFFIC = (50, 100, 220)
 CRASHED = (220, 40, 40)
+TRAIL = (200, 60, 200)
 GAUGE = (250, 250, 250)
 GAUGE_BACK = (0, 0, 0)
 
@@ -34,33 +39,6 @@ STRIPE_SPACING = 4.33 * 2  # m between dash starts (highway-env draws 4.33 m at 
 STRIPE_LENGTH = 3.0
 _SHIFT = 3  # fixed-point bits for sub-pixel drawing
 _ONE = 1 << _SHIFT
-
-
-@dataclass(frozen=True)
-class CameraSpec:
-    height: int = 66
-    width: int = 200
-    # Sideways scale (rows); forward scale (columns).
-    pixels_per_meter: float = 4.0
-    forward_pixels_per_meter: float = 2.4
-    ego_x: int = 24
-    gauge_rows: int = 3
-    gauge_max_speed: float = 40.0
-
-    def metres(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pixel columns/rows → metres ahead of / to the right of the ego."""
-        return (
-            (u - self.ego_x) / self.forward_pixels_per_meter,
-            (v - self.height / 2) / self.pixels_per_meter,
-        )
-
-    def column_of(self, ahead_m: float) -> int:
-        """The pixel column `ahead_m` metres ahead of the ego."""
-        return self.ego_x + round(ahead_m * self.forward_pixels_per_meter)
-
-    @property
-    def view_ahead_m(self) -> float:
-        return (self.width - self.ego_x) / self.forward_pixels_per_meter
 
 
 def draw_speed_gauge(frame: np.ndarray, speed: float, spec: CameraSpec) -> np.ndarray:
@@ -132,6 +110,8 @@ class EgoCamera:
         shown = [v for v, seen in zip(road.vehicles, visible, strict=True) if seen]
         if shown:
             bodies = self._bodies(shown, origin, heading)
+            if sp.trail_s > 0:
+                self._trails(shown, bodies, ego, frame)
             for vehicle, body in zip(shown, bodies, strict=True):
                 color = CRASHED if vehicle.crashed else EGO if vehicle is ego else TRAFFIC
                 cv2.fillPoly(frame, [body], color, cv2.LINE_AA, _SHIFT)
@@ -160,6 +140,28 @@ class EgoCamera:
         s = np.stack([a[keep], (a[keep] + b[keep]) / 2, b[keep]], axis=1).ravel()
         pixels = self._to_pixels(lane_points(lane, s, lateral), origin, heading)
         return list(pixels.reshape(-1, 3, 2))
+
+    def _trails(self, vehicles: list, bodies: np.ndarray, ego, frame: np.ndarray) -> None:
+        """Each car's body swept over its motion relative to the ego in the next `trail_s`."""
+        sp = self.spec
+        ego_velocity = float(ego.speed) * np.array([np.cos(ego.heading), np.sin(ego.heading)])
+        c, s = np.cos(ego.heading), np.sin(ego.heading)
+        for vehicle, body in zip(vehicles, bodies, strict=True):
+            if vehicle is ego:
+                continue
+            velocity = float(vehicle.speed) * np.array(
+                [np.cos(vehicle.heading), np.sin(vehicle.heading)]
+            )
+            dx, dy = (velocity - ego_velocity) * sp.trail_s
+            shift = np.array(
+                [
+                    sp.forward_pixels_per_meter * (dx * c + dy * s),
+                    sp.pixels_per_meter * (-dx * s + dy * c),
+                ]
+            )
+            moved = body + np.round(shift * _ONE).astype(np.int32)
+            hull = cv2.convexHull(np.vstack([body, moved]))
+            cv2.fillConvexPoly(frame, hull, TRAIL, cv2.LINE_AA, _SHIFT)
 
     def _bodies(self, vehicles: list, origin, heading) -> np.ndarray:
         """Pixel corners (V, 4, 2) of the vehicles' rectangles."""

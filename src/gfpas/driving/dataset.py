@@ -31,7 +31,6 @@ from gfpas.driving.conditions import CONDITIONS
 from gfpas.driving.domains import ROADS
 
 SPLITS = ("train", "val", "test")
-LABELS = ("steering", "throttle", "brake")
 ARRAYS = ("frames", "labels", "episode", "step", "road", "condition", "lateral_offset", "speed")
 SHARD_FILE = "shard.json"
 MANIFEST = "manifest.json"

@@ -18,7 +18,7 @@ from lightning.pytorch.plugins.io import TorchCheckpointIO
 from torch import nn
 
 from gfpas.checksums import checksum_path, read_checked, write_checked
-from gfpas.driving.dataset import LABELS
+from gfpas.driving.actions import LABELS
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import INPUT_SHAPE, build
 from gfpas.models.data import epoch_seed
@@ -73,7 +73,10 @@ class BehaviouralCloning(L.LightningModule):
         channel_std: list[float],
         lr: float = 1e-3,
         input_shape: tuple[int, int, int] = INPUT_SHAPE,
+        cosine_epochs: int = 0,
     ) -> None:
+        """`cosine_epochs` > 0: the learning rate decays from `lr` to 0 along a half cosine
+        over that many epochs (stepped per epoch); 0 keeps it constant."""
         super().__init__()
         # Plain types only, so checkpoints load with weights_only=True.
         self.save_hyperparameters()
@@ -132,7 +135,15 @@ class BehaviouralCloning(L.LightningModule):
         return losses
 
     def configure_optimizers(self):
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
+        optimizer = torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
+        if not self.hparams.get("cosine_epochs"):
+            return optimizer
+        # Stepped by Lightning at each epoch's end; its state is in last.ckpt, so a resumed
+        # training continues the schedule where it was.
+        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
+            optimizer, T_max=self.hparams.cosine_epochs
+        )
+        return {"optimizer": optimizer, "lr_scheduler": schedule}
 
 
 def _serialized(checkpoint: dict[str, Any]) -> bytes:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import lightning as L
@@ -10,6 +11,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Sampler, Subset
 
+from gfpas.driving.actions import LABELS
 from gfpas.driving.dataset import DemoSplit
 
 
@@ -55,7 +57,8 @@ def epoch_seed(seed: int, epoch: int) -> int:
 
 
 class EpochShuffle(Sampler[int]):
-    """A random order of range(length) that is a function of (seed, epoch) alone.
+    """A random order of range(length) that is a function of (seed, epoch) alone; with
+    `weights`, `length` indices drawn with replacement in proportion to them instead.
 
     Lightning calls `set_epoch` at the start of every epoch (as for a DistributedSampler), a
     resumed training included, so the epoch a training resumes at is shuffled as it was in the
@@ -63,9 +66,10 @@ class EpochShuffle(Sampler[int]):
     generator=...)) starts afresh in the resumed process, which shuffles epoch e like epoch 0.
     """
 
-    def __init__(self, length: int, seed: int) -> None:
+    def __init__(self, length: int, seed: int, weights: np.ndarray | None = None) -> None:
         self.length = length
         self.seed = seed
+        self.weights = None if weights is None else torch.as_tensor(weights, dtype=torch.float64)
         self.epoch = 0
 
     def set_epoch(self, epoch: int) -> None:
@@ -76,13 +80,37 @@ class EpochShuffle(Sampler[int]):
 
     def __iter__(self) -> Iterator[int]:
         generator = torch.Generator().manual_seed(epoch_seed(self.seed, self.epoch))
-        return iter(torch.randperm(self.length, generator=generator).tolist())
+        if self.weights is None:
+            return iter(torch.randperm(self.length, generator=generator).tolist())
+        drawn = torch.multinomial(self.weights, self.length, replacement=True, generator=generator)
+        return iter(drawn.tolist())
+
+
+@dataclass(frozen=True)
+class Balance:
+    """Oversampling of a rare action: frames whose `label` is at least `threshold` make up
+    `share` of each training epoch (drawn with replacement), where they are rarer than that."""
+
+    label: str
+    threshold: float
+    share: float
+
+
+def balance_weights(labels: np.ndarray, balance: Balance) -> np.ndarray | None:
+    """Per-frame sampling weights under `balance` for (N, 3) `labels`; None (plain shuffling)
+    when there is no rare frame, or they already make up `share`."""
+    rare = labels[:, LABELS.index(balance.label)] >= balance.threshold
+    count = int(rare.sum())
+    if count == 0 or count == len(rare) or count / len(rare) >= balance.share:
+        return None
+    return np.where(rare, balance.share / count, (1.0 - balance.share) / (len(rare) - count))
 
 
 class DemoDataModule(L.LightningDataModule):
     """Train/val/test loaders; `limits` caps a split's frames (evenly spaced), as the search's
     children train on a subset to keep a child training short; `extra_train` shards (DAgger's
-    relabelled frames) join the training split."""
+    relabelled frames) join the training split; `balance` oversamples a rare action in
+    training."""
 
     def __init__(
         self,
@@ -92,6 +120,7 @@ class DemoDataModule(L.LightningDataModule):
         seed: int = 0,
         limits: dict[str, int | None] | None = None,
         extra_train: tuple[Path, ...] = (),
+        balance: Balance | None = None,
     ):
         super().__init__()
         self.root = Path(root)
@@ -99,6 +128,7 @@ class DemoDataModule(L.LightningDataModule):
         self.num_workers = num_workers
         self.seed = seed
         self.limits = limits or {}
+        self.balance = balance
         self.splits = {
             name: DemoSplit(self.root, name, tuple(extra_train) if name == "train" else ())
             for name in ("train", "val", "test")
@@ -110,10 +140,13 @@ class DemoDataModule(L.LightningDataModule):
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         frames = FrameDataset(self.splits[split])
         picks = evenly_spaced(len(frames), self.limits.get(split))
+        weights = None
+        if shuffle and self.balance is not None:
+            weights = balance_weights(self.splits[split].column("labels")[picks], self.balance)
         return DataLoader(
             frames if len(picks) == len(frames) else Subset(frames, picks.tolist()),
             batch_size=self.batch_size,
-            sampler=EpochShuffle(len(picks), self.seed) if shuffle else None,
+            sampler=EpochShuffle(len(picks), self.seed, weights) if shuffle else None,
             num_workers=self.num_workers,
             # Each pass over a loader draws a seed for its worker processes (which draw nothing
             # from it): from this generator, not from torch's global one, which dropout uses

@@ -23,11 +23,12 @@ from gfpas.adapt.lifetime import Lifetime, averaged_reward
 from gfpas.adapt.loop import AdaptPlan, adapt
 from gfpas.adapt.policy import Parameterisation, PolicyFamily
 from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
-from gfpas.driving.dataset import LABELS
+from gfpas.driving.actions import LABELS
 from gfpas.driving.env import as_domain
 from gfpas.driving.scenes import stalled_car_frame
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.engine import GradientFreeOptimizer
+from gfpas.identity import identity
 from gfpas.models.arch import ArchSpec
 from gfpas.models.cloning import BehaviouralCloning, load_policy_checkpoint, save_policy
 from gfpas.models.closed_loop import drive_policy
@@ -37,7 +38,6 @@ from gfpas.tasks.collect import ensure_dataset
 from gfpas.tasks.configs import REWARD_DOMAINS, Init, Rollout
 from gfpas.tracking.logged import log_demonstrations, log_policy, version_tags
 from gfpas.tracking.metrics import log_metrics
-from gfpas.tracking.params import digest
 from gfpas.tracking.run import tracked_run
 
 log = logging.getLogger(__name__)
@@ -101,8 +101,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         for name in REWARD_DOMAINS
     }
     container = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
-    identity = {key: container[key] for key in ("model", "task", "optimizer", "seed")}
-    state_dir = Path(cfg.paths.state_dir) / "adapt" / digest(identity)
+    keys = ("model", "task", "optimizer", "seed")
+    state_dir = Path(cfg.paths.state_dir) / "adapt" / identity(cfg, keys)
     checkpointer = Checkpointer(state_dir)
     setting = setting_name(reward_on)
     tags = {

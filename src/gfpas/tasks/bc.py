@@ -17,6 +17,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas.driving.dataset import episode_seed
+from gfpas.identity import identity
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import parameter_count
 from gfpas.models.cloning import (
@@ -28,13 +29,12 @@ from gfpas.models.cloning import (
 )
 from gfpas.models.closed_loop import drive_policy, network_policy
 from gfpas.models.dagger import relabelled_shard
-from gfpas.models.data import DemoDataModule, channel_statistics
+from gfpas.models.data import Balance, DemoDataModule, channel_statistics
 from gfpas.progress import ProgressLine
 from gfpas.stages import stage_lock
 from gfpas.tasks.collect import ensure_dataset
 from gfpas.tracking.logged import DEMO_SPLITS, log_demonstrations, log_policy, version_tags
 from gfpas.tracking.metrics import log_metrics
-from gfpas.tracking.params import digest
 from gfpas.tracking.run import tracked_run
 
 log = logging.getLogger(__name__)
@@ -74,13 +74,7 @@ RESULT_FILE = "result.json"
 
 def state_dir_of(cfg: DictConfig) -> Path:
     """Checkpoints of the behavioural cloning `cfg` (a task=bc config) describes."""
-    spec = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
-    identity = {
-        "model": spec.to_dict(),
-        "task": OmegaConf.to_container(cfg.task, resolve=True),
-        "seed": cfg.seed,
-    }
-    return Path(cfg.paths.state_dir) / "bc" / digest(identity)
+    return Path(cfg.paths.state_dir) / "bc" / identity(cfg, ("model", "task", "seed"))
 
 
 def retrain_remedy(state_dir: Path) -> str:
@@ -153,10 +147,14 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     ) as run_id:
         L.seed_everything(cfg.seed, workers=True, verbose=False)
         log_demonstrations(root, DEMO_SPLITS)
-        data = DemoDataModule(root, task.batch_size, task.num_workers, cfg.seed)
+        balance = Balance(**task.balance) if task.balance.share > 0 else None
+        data = DemoDataModule(root, task.batch_size, task.num_workers, cfg.seed, balance=balance)
         mean, std = channel_statistics(data.splits["train"], seed=cfg.seed)
-        model = BehaviouralCloning(spec.to_dict(), mean, std, lr=task.lr)
         epochs = task.epochs + task.dagger.rounds * task.dagger.epochs
+        cosine_epochs = epochs if task.lr_schedule == "cosine" else 0
+        model = BehaviouralCloning(
+            spec.to_dict(), mean, std, lr=task.lr, cosine_epochs=cosine_epochs
+        )
         history = EpochMetrics(
             ProgressLine(epochs, f"bc {cfg.model.name} epochs", every_s=cfg.progress_every_s)
         )
@@ -190,7 +188,12 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                 len(seeds),
             )
             data = DemoDataModule(
-                root, task.batch_size, task.num_workers, cfg.seed, extra_train=tuple(relabelled)
+                root,
+                task.batch_size,
+                task.num_workers,
+                cfg.seed,
+                extra_train=tuple(relabelled),
+                balance=balance,
             )
             # The drive left the network in eval mode; Lightning keeps a module's mode, and
             # training on in eval mode would switch dropout off.

@@ -30,6 +30,7 @@ from gfpas.driving.dataset import (
 )
 from gfpas.driving.domains import ROADS
 from gfpas.driving.env import DriveEnv, as_domain
+from gfpas.driving.frame import frame_format
 from gfpas.driving.noise_injection import ActionNoiseConfig, NoisyExpert
 from gfpas.driving.rollout import expert_policy, run_episode
 from gfpas.driving.safety import SafetyCounters
@@ -54,7 +55,8 @@ def dataset_identity(task: DictConfig, seed: int) -> dict[str, Any]:
         "noise",
     )
     tree = OmegaConf.to_container(task, resolve=True, enum_to_str=True)
-    return {"seed": seed, **{k: tree[k] for k in keys}}
+    # The frame's format too: a camera that draws differently makes other demonstrations.
+    return {"seed": seed, "camera": frame_format(), **{k: tree[k] for k in keys}}
 
 
 def plan_shards(task: DictConfig, seed: int) -> list[dict[str, Any]]:

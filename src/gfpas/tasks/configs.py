@@ -20,6 +20,7 @@ from enum import Enum
 from omegaconf import MISSING
 
 from gfpas.adapt.config import ConvergenceConfig, Perturbation
+from gfpas.driving.actions import LABELS
 from gfpas.driving.domains import DomainConfig
 from gfpas.driving.noise_injection import ActionNoiseConfig
 from gfpas.search.config import (
@@ -129,6 +130,29 @@ class DaggerConfig:
                 )
 
 
+class LrSchedule(str, Enum):
+    constant = "constant"
+    cosine = "cosine"
+
+
+@dataclass
+class BalanceConfig:
+    """`task.balance` of task=bc: frames whose `label` is at least `threshold` make up `share`
+    of each training epoch (drawn with replacement); share 0 shuffles plainly."""
+
+    label: str = "brake"
+    threshold: float = 0.5
+    share: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.label not in LABELS:
+            raise ValueError(
+                f"task.balance.label={self.label!r} is not allowed: one of {', '.join(LABELS)}"
+            )
+        if not 0.0 <= self.share < 1.0:
+            raise ValueError(f"task.balance.share={self.share!r} is not allowed: must be in [0, 1)")
+
+
 @dataclass
 class BcTaskConfig:
     name: str = "bc"
@@ -136,11 +160,15 @@ class BcTaskConfig:
     epochs: int = "${preset.bc_epochs}"  # type: ignore[assignment]
     batch_size: int = 64
     lr: float = 1.0e-3
+    # constant: Adam at `lr` throughout (the paper's); cosine: decayed to 0 over all epochs.
+    lr_schedule: LrSchedule = LrSchedule.constant
     num_workers: int = 0
     # Closed-loop check after training: episodes driven by the network in `domain`.
     eval_episodes: int = "${preset.bc_eval_episodes}"  # type: ignore[assignment]
     # Optional DAgger rounds after the first `epochs` (off by default).
     dagger: DaggerConfig = field(default_factory=DaggerConfig)
+    # Oversampling of a rare action (hard braking) in training.
+    balance: BalanceConfig = field(default_factory=BalanceConfig)
 
     def __post_init__(self) -> None:
         for key in ("epochs", "batch_size"):

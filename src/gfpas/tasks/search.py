@@ -21,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.config import OptimizerConfig
 from gfpas.es.engine import GradientFreeOptimizer
+from gfpas.identity import identity
 from gfpas.models.arch import ArchSpec
 from gfpas.models.data import DemoDataModule, channel_statistics
 from gfpas.models.space import SearchSpace
@@ -35,7 +36,6 @@ from gfpas.tasks.collect import ensure_dataset
 from gfpas.tasks.configs import Strategy
 from gfpas.tracking.logged import log_demonstrations
 from gfpas.tracking.metrics import log_metrics
-from gfpas.tracking.params import digest
 from gfpas.tracking.run import tracked_run
 
 log = logging.getLogger(__name__)
@@ -96,8 +96,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     container = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
     # The optimizer too for random search: its population sets the number of draws.
     keys = ("task", "reward", "search_space", "optimizer", "seed")
-    identity = {key: container[key] for key in keys}
-    state_dir = Path(cfg.paths.state_dir) / "search" / digest(identity)
+    state_dir = Path(cfg.paths.state_dir) / "search" / identity(cfg, keys)
     strategy = container["task"]["strategy"]
     tags = {
         "gfpas.search.strategy": strategy,

@@ -9,6 +9,8 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from gfpas.driving.frame import frame_format
+
 # MLflow 3 refuses params longer than this; the full value stays in the config artifact.
 MAX_PARAM_LENGTH = 6000
 
@@ -48,8 +50,9 @@ def digest(tree: Any) -> str:
 
 
 def config_hash(cfg: DictConfig, exclude: Iterable[str] = NON_IDENTITY_KEYS) -> str:
-    """A stable digest of what a run computes: its resolved config minus where/how it runs."""
-    tree = resolved_container(cfg)
+    """A stable digest of what a run computes: its resolved config minus where/how it runs,
+    plus the frame's format (set in code, not config, and what every policy sees)."""
+    tree = {**resolved_container(cfg), "frame_format": frame_format()}
     for dotted in exclude:
         *parents, leaf = dotted.split(".")
         node = tree
