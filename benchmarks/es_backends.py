@@ -1,7 +1,10 @@
-"""Speedup of the process backend over the serial one on an objective costing ≥ 50 ms a call.
+"""The process backend against the serial one, side by side in one run.
 
 Both run the same iterations of the same optimizer from the same seed (their iterates are
-compared too); the pool is started and warmed before timing. Target: ≥ 1.8× on 2 cores.
+compared too); the pool is started and warmed before timing. Rows: a slow objective (≥ 50 ms
+a call, where parallel workers pay: target ≥ 1.8× on 2 cores) and a cheap one at the large
+network's 2.2 M weights (where shipping candidates used to cost more than evaluating them:
+target no slower than serial), each with fresh directions and with a shared noise table.
 """
 
 from __future__ import annotations
@@ -14,16 +17,17 @@ import time
 import numpy as np
 
 from gfpas.es import GradientFreeOptimizer, OptimizerConfig, ProcessBackend, SerialBackend, optimize
-from gfpas.es.objectives import slow_sphere
+from gfpas.es.objectives import slow_sphere, sphere
 
 
-def timed(backend, objective, args) -> tuple[float, np.ndarray]:
-    optimizer = GradientFreeOptimizer(OptimizerConfig(population=args.population))
-    theta0 = np.ones(args.dim, np.float32)
+def timed(backend, objective, cfg: OptimizerConfig, dim: int, iterations: int):
+    theta0 = np.ones(dim, np.float32)
+    optimizer = GradientFreeOptimizer(cfg)
+    # The table is built once per process (here and in each worker), outside the timing, as
+    # a long run amortises it.
+    backend.evaluate(sphere, optimizer.ask(optimizer.init(np.ones(10), 0))[0])
     start = time.perf_counter()
-    state = optimize(
-        optimizer, objective, theta0, args.iterations, 0, backend, progress_every_s=1e9
-    )
+    state = optimize(optimizer, objective, theta0, iterations, 0, backend, progress_every_s=1e9)
     return time.perf_counter() - start, state.theta
 
 
@@ -32,31 +36,38 @@ def main() -> None:
     parser.add_argument("--call-ms", type=float, default=50.0)
     parser.add_argument("--population", type=int, default=8)
     parser.add_argument("--iterations", type=int, default=3)
-    parser.add_argument("--dim", type=int, default=10_000)
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 2)
+    parser.add_argument("--table", type=int, default=2**25, help="noise table entries")
     args = parser.parse_args()
-    objective = functools.partial(slow_sphere, seconds=args.call_ms / 1e3)
-    serial_s, serial_theta = timed(SerialBackend(), objective, args)
-    with ProcessBackend(args.workers) as backend:
-        backend.evaluate(
-            objective,
-            GradientFreeOptimizer(OptimizerConfig(population=args.workers)).ask(
-                GradientFreeOptimizer(OptimizerConfig()).init(np.ones(args.dim), 0)
-            )[0],
-        )  # start and warm the workers
-        process_s, process_theta = timed(backend, objective, args)
-    calls = args.iterations * 2 * args.population
+    slow = functools.partial(slow_sphere, seconds=args.call_ms / 1e3)
+    cases = [
+        (f"{args.call_ms:.0f} ms", slow, 10_000),
+        (f"{args.call_ms:.0f} ms", slow, 2_200_000),
+        ("cheap", sphere, 2_200_000),
+    ]
     print(
-        f"es backends: {calls} calls of {args.call_ms:.0f} ms, n={args.dim:,}, "
+        f"es backends: K={args.population}, {args.iterations} iterations, "
         f"{args.workers} workers on {os.cpu_count()} cores"
     )
-    print(f"{'backend':<8} {'seconds':>8} {'per iter s':>10}")
-    print(f"{'serial':<8} {serial_s:>8.2f} {serial_s / args.iterations:>10.3f}")
-    print(f"{'process':<8} {process_s:>8.2f} {process_s / args.iterations:>10.3f}")
     print(
-        f"speedup process/serial: {serial_s / process_s:.2f}x; same iterates: "
-        f"{np.array_equal(serial_theta, process_theta)}"
+        f"{'objective':<10} {'n':>10} {'directions':<10} {'serial s':>9} {'process s':>10} "
+        f"{'speed-up':>9} {'same iterates':>14}"
     )
+    with ProcessBackend(args.workers) as backend:
+        warm = GradientFreeOptimizer(OptimizerConfig(population=args.workers))
+        backend.evaluate(sphere, warm.ask(warm.init(np.ones(10), 0))[0])
+        for label, objective, dim in cases:
+            for table in (0, args.table):
+                cfg = OptimizerConfig(population=args.population, noise_table_size=table)
+                serial_s, serial_theta = timed(
+                    SerialBackend(), objective, cfg, dim, args.iterations
+                )
+                process_s, process_theta = timed(backend, objective, cfg, dim, args.iterations)
+                print(
+                    f"{label:<10} {dim:>10,} {'table' if table else 'fresh':<10} "
+                    f"{serial_s:>9.2f} {process_s:>10.2f} {serial_s / process_s:>8.2f}x "
+                    f"{np.array_equal(serial_theta, process_theta)!s:>14}"
+                )
 
 
 if __name__ == "__main__":

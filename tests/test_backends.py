@@ -18,8 +18,11 @@ from gfpas.es import (
 from gfpas.tasks import run_task
 
 
-def test_process_backend_gives_the_same_result_as_serial():
-    cfg = OptimizerConfig(population=4, common_random_numbers=False)
+@pytest.mark.parametrize("noise_table_size", [0, 5000])
+def test_process_backend_gives_the_same_result_as_serial(noise_table_size):
+    cfg = OptimizerConfig(
+        population=4, common_random_numbers=False, noise_table_size=noise_table_size
+    )
     theta0 = np.ones(200, np.float32)
     serial = optimize(
         GradientFreeOptimizer(cfg), objectives.noisy_quadratic, theta0, 5, 3, SerialBackend()
@@ -39,6 +42,34 @@ def test_process_backend_returns_values_in_member_order():
         values = backend.evaluate(objectives.sphere, population)
     expected = [objectives.sphere(population.candidate(j)) for j in range(len(population))]
     assert values.tolist() == expected
+
+
+def test_workers_get_block_names_and_offsets_not_candidates():
+    """A task's payload is a few hundred bytes whatever the dimension; the workers form the
+    candidates from shared memory (and, with a noise table, from their own copy of it)."""
+    import pickle
+
+    for size in (0, 400_000):
+        opt = GradientFreeOptimizer(OptimizerConfig(population=4, noise_table_size=size))
+        population, _ = opt.ask(opt.init(np.ones(100_000), seed=2))
+        with ProcessBackend(workers=2) as backend:
+            shared = backend.share(population)
+            assert len(pickle.dumps(shared)) < 1000  # a candidate alone is 400 kB
+            values = backend.evaluate(objectives.sphere, population)
+        expected = [objectives.sphere(population.candidate(j)) for j in range(len(population))]
+        assert values.tolist() == expected
+
+
+def test_workers_run_single_threaded_blas():
+    with ProcessBackend(workers=1) as backend:
+        (pools,) = backend._pool.map(blas_threads, [0])
+    assert pools and all(threads == 1 for threads in pools)
+
+
+def blas_threads(_: int) -> list[int]:
+    from threadpoolctl import threadpool_info
+
+    return [pool["num_threads"] for pool in threadpool_info()]
 
 
 # task=es_bench and task=adapt evaluate a population: on the process backend as on serial.

@@ -68,6 +68,10 @@ class OptimizerConfig:
     fitness_shaping: FitnessShaping = FitnessShaping.none
     # Both members of a pair are evaluated with the same evaluation seed.
     common_random_numbers: bool = True
+    # > 0: directions are slices of one shared table of this many noise coordinates, built
+    # once from noise_table_seed (Salimans et al. 2017); 0: K·n fresh draws per iteration.
+    noise_table_size: int = 0
+    noise_table_seed: int = 0
 
     def __post_init__(self) -> None:
         # Hydra builds this dataclass through OmegaConf.to_object, so a bad override stops here,
@@ -81,6 +85,9 @@ class OptimizerConfig:
         positive, non_negative = "a finite number > 0", "a finite number >= 0"
         _require(math.isfinite(self.scale) and self.scale > 0, "scale", self.scale, positive)
         _require(self.population >= 1, "population", self.population, "an integer >= 1")
+        _require(
+            self.noise_table_size >= 0, "noise_table_size", self.noise_table_size, "an integer >= 0"
+        )
         _require(math.isfinite(self.c) and self.c > 0, "c", self.c, positive)
         _require(math.isfinite(self.a) and self.a > 0, "a", self.a, positive)
         _require(math.isfinite(self.A) and self.A >= 0, "A", self.A, non_negative)

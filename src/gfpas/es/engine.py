@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,16 +19,21 @@ class Population:
     """The 2K candidates θ ± c_k Δᵢ of one iteration, formed on demand.
 
     Member j is direction j // 2 with sign + for even j and − for odd j; `seeds[j]` is the
-    evaluation seed of member j (shared within a pair under common random numbers).
+    evaluation seed of member j (shared within a pair under common random numbers). `deltas`
+    is a (K, n) array, or with a shared noise table K read-only slices of it, whose start
+    offsets are `offsets` (what a worker holding the same table needs).
     """
 
     center: np.ndarray
-    deltas: np.ndarray
+    deltas: Sequence[np.ndarray]
     c: float
     seeds: np.ndarray
+    offsets: np.ndarray | None = None
+    # The noise table's key (noise, scale, size, seed) when `offsets` index one.
+    table_key: tuple | None = None
 
     def __len__(self) -> int:
-        return 2 * self.deltas.shape[0]
+        return 2 * len(self.deltas)
 
     def candidate(self, j: int) -> np.ndarray:
         direction, negative = divmod(j, 2)
@@ -51,6 +57,16 @@ class GradientFreeOptimizer:
     def __init__(self, cfg: OptimizerConfig) -> None:
         self.cfg = cfg
         self._delta_second_moment = noise.second_moment(cfg.noise, cfg.scale)
+        self._table: noise.NoiseTable | None = None
+
+    def table(self) -> noise.NoiseTable | None:
+        """The shared noise table (built on first use), or None when directions are drawn
+        afresh (optimizer.noise_table_size=0)."""
+        if self.cfg.noise_table_size and self._table is None:
+            self._table = noise.NoiseTable(
+                self.cfg.noise, self.cfg.scale, self.cfg.noise_table_size, self.cfg.noise_table_seed
+            )
+        return self._table
 
     def init(self, theta0: np.ndarray, seed: int) -> ESState:
         theta = np.array(theta0, dtype=np.float32).ravel()
@@ -66,7 +82,17 @@ class GradientFreeOptimizer:
         rng = np.random.Generator(np.random.PCG64())
         rng.bit_generator.state = state.rng_state
         k = self.cfg.population
-        deltas = noise.sample(self.cfg.noise, self.cfg.scale, rng, (k, state.dim))
+        table, offsets = self.table(), None
+        if table is None:
+            deltas = noise.sample(self.cfg.noise, self.cfg.scale, rng, (k, state.dim))
+        else:
+            if state.dim > len(table):
+                raise ValueError(
+                    f"optimizer.noise_table_size={len(table)} is not allowed for {state.dim} "
+                    f"parameters: it must be at least the dimension (ideally many times it)"
+                )
+            offsets = table.offsets(rng, k, state.dim)
+            deltas = table.directions(offsets, state.dim)
         if self.cfg.common_random_numbers:
             seeds = np.repeat(rng.integers(0, _SEED_BOUND, size=k), 2)
         else:
@@ -76,6 +102,8 @@ class GradientFreeOptimizer:
             deltas=deltas,
             c=schedules.perturbation_size(self.cfg, state.iteration),
             seeds=seeds,
+            offsets=offsets,
+            table_key=None if table is None else table.key,
         )
         return population, state.replace(rng_state=rng.bit_generator.state)
 

@@ -11,6 +11,8 @@ For linear F(θ) = gᵀθ and Δ with independent zero-mean coordinates:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from gfpas.es.config import Estimator, FitnessShaping
@@ -40,23 +42,37 @@ def shape_fitness(values: np.ndarray, shaping: FitnessShaping) -> np.ndarray:
     return np.asarray(values, dtype=np.float64)
 
 
+def _weighted_sum(weights: np.ndarray, rows: Sequence[np.ndarray]) -> np.ndarray:
+    """Σ weights[i]·rows[i]: one matrix product for an array, in place for a list of views."""
+    if isinstance(rows, np.ndarray):
+        return weights @ rows
+    total = np.zeros(rows[0].shape, dtype=np.float32)
+    scratch = np.empty_like(total)
+    for weight, row in zip(weights, rows, strict=True):
+        np.multiply(row, weight, out=scratch)
+        total += scratch
+    return total
+
+
 def estimate_gradient(
     estimator: Estimator,
-    deltas: np.ndarray,
+    deltas: Sequence[np.ndarray],
     y_plus: np.ndarray,
     y_minus: np.ndarray,
     c: float,
     delta_second_moment: float,
 ) -> np.ndarray:
-    """Average over the K directions (rows of `deltas`) of the chosen per-direction estimate."""
-    k = deltas.shape[0]
+    """Average over the K directions (rows of `deltas`: a (K, n) array, or K slices of a noise
+    table) of the chosen per-direction estimate."""
+    k = len(deltas)
     slopes = (np.asarray(y_plus, np.float64) - np.asarray(y_minus, np.float64)) / (2.0 * c)
     if estimator is Estimator.es:
         weights = (slopes / (k * delta_second_moment)).astype(np.float32)
-        return weights @ deltas
+        return _weighted_sum(weights, deltas)
     if estimator is Estimator.spsa:
         # Eq. 4 divides by Δᵢ. A coordinate drawn as exactly 0 (float32 draws do hit it, about
         # once in 10⁷) would give inf; Eq. 4 is undefined there, and it contributes nothing.
-        inverse = np.divide(np.float32(1.0), deltas, out=np.zeros_like(deltas), where=deltas != 0)
+        rows = np.asarray(deltas)
+        inverse = np.divide(np.float32(1.0), rows, out=np.zeros_like(rows), where=rows != 0)
         return (slopes / k).astype(np.float32) @ inverse
     raise ValueError(f"unknown estimator {estimator!r}")  # pragma: no cover

@@ -45,3 +45,31 @@ def second_moment(noise: Noise, scale: float) -> float:
     if noise in (Noise.gaussian, Noise.rademacher):
         return scale**2
     raise ValueError(f"unknown noise {noise!r}")  # pragma: no cover
+
+
+class NoiseTable:
+    """One seeded float32 table of `size` noise coordinates (Salimans et al. 2017).
+
+    A direction is the slice table[offset : offset + dim], so an iteration draws K offsets
+    instead of K·dim coordinates, and a worker that builds (or maps) the same table needs only
+    offsets to form any candidate. The table is a function of (noise, scale, size, seed), so
+    it is rebuilt, not checkpointed.
+    """
+
+    def __init__(self, noise: Noise, scale: float, size: int, seed: int) -> None:
+        # What rebuilds the same table in another process: NoiseTable(*key).
+        self.key = (Noise(noise).value, float(scale), int(size), int(seed))
+        rng = np.random.Generator(np.random.PCG64(seed))
+        self.values = sample(Noise(noise), scale, rng, (size,))
+        self.values.flags.writeable = False
+
+    def __len__(self) -> int:
+        return int(self.values.size)
+
+    def offsets(self, rng: np.random.Generator, count: int, dim: int) -> np.ndarray:
+        """`count` uniform start offsets of `dim`-long slices."""
+        return rng.integers(0, len(self) - dim + 1, size=count)
+
+    def directions(self, offsets: np.ndarray, dim: int) -> list[np.ndarray]:
+        """The read-only slices at `offsets` (views: nothing is copied)."""
+        return [self.values[int(o) : int(o) + dim] for o in offsets]
