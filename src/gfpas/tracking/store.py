@@ -115,9 +115,14 @@ def default_description(name: str, task: str) -> str:
 
 
 def ensure_experiment(
-    client: MlflowClient, name: str, artifact_root: str | Path, task: str, description: str = ""
+    client: MlflowClient,
+    name: str,
+    artifact_root: str | Path | None,
+    task: str,
+    description: str = "",
 ) -> str:
-    """The id of experiment `name`, created with its artifacts under `artifact_root`, tagged
+    """The id of experiment `name`, created with its artifacts under `artifact_root` (None: where
+    the tracking server puts them, through the server when it serves artifacts), tagged
     so the UI opens on its runs table and shows a description: `description` when given
     (a study's config), else the task's default unless the experiment has one already (one
     edited in the UI is kept).
@@ -127,7 +132,9 @@ def ensure_experiment(
     """
     experiment = client.get_experiment_by_name(name)
     if experiment is None:
-        location = (Path(artifact_root).resolve() / name).as_uri()
+        location = (
+            None if artifact_root is None else (Path(artifact_root).resolve() / name).as_uri()
+        )
         try:
             experiment_id = client.create_experiment(name, artifact_location=location)
         except Exception:
@@ -157,7 +164,14 @@ def open_experiment(uri: str, tracking: Any, task: str) -> tuple[MlflowClient, s
 
     ensure_store(uri)
     client = MlflowClient(uri)
+    # A local store keeps artifacts beside it; under a server (http, https) a local path would
+    # put each worker's artifacts on its own disk, where other machines cannot read them.
+    local = urlparse(uri).scheme in ("", "file", "sqlite")
     experiment_id = ensure_experiment(
-        client, tracking.experiment, tracking.artifact_root, task, tracking.description
+        client,
+        tracking.experiment,
+        tracking.artifact_root if local else None,
+        task,
+        tracking.description,
     )
     return client, experiment_id

@@ -1,0 +1,160 @@
+"""Many writers, one store: the PostgreSQL-backed tracking server and a fresh sqlite store.
+
+Every process writes runs and metrics at once; afterwards no run and no metric is missing.
+Artifacts logged through the server are read back by another process. Talks to 127.0.0.1
+only.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import shutil
+import socket
+import tempfile
+from pathlib import Path
+
+import pytest
+from omegaconf import OmegaConf
+
+from gfpas.tracking import server as tracking_server
+from gfpas.tracking.store import open_experiment
+
+WRITERS = 6
+RUNS_PER_WRITER = 4
+METRICS_PER_RUN = 50  # 6 x 4 x (1 run + 50 metric writes) = 1,224 writes
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+try:
+    tracking_server.pg_bin()
+    HAVE_POSTGRES = True
+except FileNotFoundError:
+    HAVE_POSTGRES = False
+
+
+@pytest.fixture(scope="module")
+def server():
+    if not HAVE_POSTGRES:
+        pytest.skip("PostgreSQL's server binaries are not installed")
+    # PostgreSQL runs as the postgres user when the tests run as root: its data directory
+    # must be reachable by it, which pytest's per-user (0700) temporary root is not.
+    root = Path(tempfile.mkdtemp(prefix="gfpas-tracking-"))
+    root.chmod(0o755)
+    instance = tracking_server.TrackingServer(root, port=free_port(), pg_port=free_port())
+    instance.start_database()
+    process = instance.start_mlflow()
+    try:
+        instance.wait_until_up(process)
+        yield instance
+    finally:
+        tracking_server.stop(process)
+        instance.stop_database()
+        shutil.rmtree(root, ignore_errors=True)
+
+
+def write_runs(uri: str, experiment: str, writer: int) -> list[str]:
+    """One writer: open the experiment as gfpas does, then runs with metric histories."""
+    tracking = OmegaConf.create(
+        {"experiment": experiment, "artifact_root": "unused-under-a-server", "description": ""}
+    )
+    client, experiment_id = open_experiment(uri, tracking, "es_bench")
+    run_ids = []
+    for number in range(RUNS_PER_WRITER):
+        run = client.create_run(experiment_id, run_name=f"writer{writer}-run{number}")
+        for step in range(METRICS_PER_RUN):
+            client.log_metric(run.info.run_id, "value", float(writer * 1000 + step), step=step)
+        client.set_terminated(run.info.run_id)
+        run_ids.append(run.info.run_id)
+    return run_ids
+
+
+def write_all_at_once(uri: str, experiment: str) -> list[str]:
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(WRITERS) as pool:
+        per_writer = pool.starmap(write_runs, [(uri, experiment, w) for w in range(WRITERS)])
+    return [run_id for run_ids in per_writer for run_id in run_ids]
+
+
+def assert_nothing_lost(uri: str, experiment: str, run_ids: list[str]) -> None:
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(uri)
+    found = client.search_runs([client.get_experiment_by_name(experiment).experiment_id])
+    assert len(run_ids) == WRITERS * RUNS_PER_WRITER
+    assert sorted(run.info.run_id for run in found) == sorted(run_ids)
+    for run_id in run_ids:
+        history = client.get_metric_history(run_id, "value")
+        assert sorted(point.step for point in history) == list(range(METRICS_PER_RUN))
+        assert client.get_run(run_id).info.status == "FINISHED"
+
+
+def test_six_writers_lose_nothing_on_the_server(server):
+    run_ids = write_all_at_once(server.uri, "many_writers")
+    assert_nothing_lost(server.uri, "many_writers", run_ids)
+
+
+def test_six_writers_lose_nothing_on_a_fresh_sqlite_store(tmp_path):
+    # All six open a store that does not exist yet: MLflow's schema migration must run once.
+    uri = f"sqlite:///{tmp_path / 'fresh.db'}"
+    run_ids = write_all_at_once(uri, "many_writers")
+    assert_nothing_lost(uri, "many_writers", run_ids)
+
+
+def log_artifact_through(uri: str, directory: str) -> str:
+    import mlflow
+
+    mlflow.set_tracking_uri(uri)
+    tracking = OmegaConf.create(
+        {"experiment": "artifacts", "artifact_root": directory, "description": ""}
+    )
+    _, experiment_id = open_experiment(uri, tracking, "es_bench")
+    source = Path(directory) / "note.txt"
+    source.write_text("logged by one process, read by another")
+    with mlflow.start_run(experiment_id=experiment_id) as run:
+        mlflow.log_artifact(str(source), artifact_path="notes")
+        return run.info.run_id
+
+
+def read_artifact_through(uri: str, run_id: str, directory: str) -> str:
+    import mlflow
+
+    mlflow.set_tracking_uri(uri)
+    path = mlflow.artifacts.download_artifacts(
+        run_id=run_id, artifact_path="notes/note.txt", dst_path=directory
+    )
+    return Path(path).read_text()
+
+
+def test_artifacts_go_through_the_server_and_another_process_reads_them(server, tmp_path):
+    context = multiprocessing.get_context("spawn")
+    writer_dir, reader_dir = tmp_path / "writer", tmp_path / "reader"
+    writer_dir.mkdir()
+    reader_dir.mkdir()
+    with context.Pool(1) as pool:
+        run_id = pool.apply(log_artifact_through, (server.uri, str(writer_dir)))
+    with context.Pool(1) as pool:
+        text = pool.apply(read_artifact_through, (server.uri, run_id, str(reader_dir)))
+    assert text == "logged by one process, read by another"
+    # Stored by the server, under its artifacts destination, not at the writer's local path.
+    from mlflow.tracking import MlflowClient
+
+    assert (
+        MlflowClient(server.uri).get_run(run_id).info.artifact_uri.startswith("mlflow-artifacts:")
+    )
+    stored = list((server.root / "artifacts").rglob("note.txt"))
+    assert len(stored) == 1
+    assert not any(writer_dir.rglob("notes"))
+
+
+def test_the_server_refuses_to_start_without_postgres(monkeypatch):
+    monkeypatch.setattr(tracking_server, "DEFAULT_PG_BIN", Path("/nonexistent"))
+    monkeypatch.setenv("PATH", os.defpath if "initdb" not in os.defpath else "")
+    monkeypatch.setattr(tracking_server.shutil, "which", lambda name: None)
+    with pytest.raises(FileNotFoundError, match="initdb, pg_ctl"):
+        tracking_server.pg_bin()
