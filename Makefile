@@ -8,7 +8,7 @@ PRESET ?= quick
 export SDL_VIDEODRIVER ?= offscreen
 
 .DEFAULT_GOAL := help
-.PHONY: help install reproduce-tables run test test-slow test-all lint format ui bench metrics-doc clean
+.PHONY: help install reproduce-tables run test test-slow test-all lint format ui tracking-server bench metrics-doc clean
 
 help: ## Show this list of targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | \
@@ -49,6 +49,9 @@ ui: install ## MLflow UI over the project's store, on http://127.0.0.1:5000
 		"(or pick 'Model training' at the top left once; the browser keeps it)"
 	$(VENV)/bin/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/mlflow.db \
 		--default-artifact-root $(CURDIR)/mlartifacts --host 127.0.0.1 --port 5000
+
+tracking-server: install ## PostgreSQL + MLflow server on 127.0.0.1:5001 for sweeps over many processes or machines
+	$(PY) -m gfpas.tracking.server
 
 bench: install ## Benchmarks, each printing ratios measured side by side in one run
 	$(PY) benchmarks/es_engine.py

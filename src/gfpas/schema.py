@@ -34,6 +34,7 @@ CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 class Backend(str, Enum):
     serial = "serial"
     process = "process"
+    ray = "ray"
 
 
 @dataclass
@@ -64,6 +65,9 @@ class TrackingConfig:
 class EvaluationConfig:
     backend: Backend = Backend.serial
     workers: int = 2
+    # evaluation.backend=ray: "local" (a Ray instance started in the job), "auto" (a running
+    # cluster found on this machine), or a cluster's address (ray://host:10001, host:6379).
+    ray_address: str = "local"
 
     def __post_init__(self) -> None:
         self.backend = Backend(self.backend)
@@ -223,12 +227,13 @@ def _check_adapt_rollout(typed: Config) -> None:
     if (
         isinstance(typed.task, AdaptTaskConfig)
         and typed.task.rollout is Rollout.one_at_a_time
-        and typed.evaluation.backend is Backend.process
+        and typed.evaluation.backend in (Backend.process, Backend.ray)
     ):
         raise ValueError(
-            "task.rollout=one_at_a_time is not allowed with evaluation.backend=process: the "
-            "process backend drives each worker's share of the population in lockstep; for "
-            "the one-at-a-time reference set evaluation.backend=serial"
+            f"task.rollout=one_at_a_time is not allowed with evaluation.backend="
+            f"{typed.evaluation.backend.value}: that backend drives each worker's share of the "
+            "population in lockstep; for the one-at-a-time reference set "
+            "evaluation.backend=serial"
         )
 
 

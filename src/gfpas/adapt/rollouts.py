@@ -13,7 +13,7 @@ from gfpas.adapt.policy import PolicyFamily
 from gfpas.driving.domains import DomainConfig
 from gfpas.driving.env import DriveEnv
 from gfpas.driving.rollout import Episode, EpisodeRun
-from gfpas.es.backends import single_threaded_worker
+from gfpas.es.backends import connect_ray, single_threaded_worker
 from gfpas.workers import worker_pool
 
 
@@ -120,3 +120,50 @@ class ProcessRollouts:
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _RolloutActor:
+    """A Ray actor on one core holding its environments: drives a chunk of the population."""
+
+    def __init__(self, family: PolicyFamily, domains: dict[str, DomainConfig]) -> None:
+        _init_worker(family, domains)
+
+    def drive(
+        self, weights: np.ndarray, first: int, end: int, jobs: list[list[EpisodeJob]]
+    ) -> list[list[Episode]]:
+        """Members first..end-1: their rows of the whole population's weights (read in place
+        from the object store)."""
+        return _lockstep_chunk(weights[first:end], jobs)
+
+
+class RayRollouts:
+    """ProcessRollouts' split on long-lived Ray actors: the population's weights are put once
+    per iteration in the object store, and each actor drives its contiguous chunk."""
+
+    def __init__(
+        self, family: PolicyFamily, domains: dict[str, DomainConfig], workers: int, address: str
+    ):
+        import ray
+
+        connect_ray(address, workers)
+        actor = ray.remote(num_cpus=1)(_RolloutActor)
+        self._actors = [actor.remote(family, domains) for _ in range(workers)]
+
+    def __call__(self, weights: np.ndarray, jobs: list[list[EpisodeJob]]) -> list[list[Episode]]:
+        import ray
+
+        shared = ray.put(weights)
+        bounds = np.linspace(0, len(jobs), len(self._actors) + 1).round().astype(int)
+        chunks = [
+            actor.drive.remote(shared, int(a), int(b), jobs[a:b])
+            for actor, (a, b) in zip(self._actors, itertools.pairwise(bounds), strict=True)
+            if b > a
+        ]
+        return [episodes for chunk in ray.get(chunks) for episodes in chunk]
+
+    def close(self) -> None:
+        import ray
+
+        for actor in self._actors:
+            ray.kill(actor)
+        self._actors = []

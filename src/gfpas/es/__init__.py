@@ -4,7 +4,13 @@ It knows nothing of driving or of torch modules, so it can be tested and benchma
 functions (see :mod:`gfpas.es.objectives`).
 """
 
-from gfpas.es.backends import EvaluationBackend, ProcessBackend, SerialBackend, make_backend
+from gfpas.es.backends import (
+    EvaluationBackend,
+    ProcessBackend,
+    RayBackend,
+    SerialBackend,
+    make_backend,
+)
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.config import Estimator, FitnessShaping, Noise, OptimizerConfig, StepRule
 from gfpas.es.engine import GradientFreeOptimizer, Population, StepInfo
@@ -22,6 +28,7 @@ __all__ = [
     "OptimizerConfig",
     "Population",
     "ProcessBackend",
+    "RayBackend",
     "SerialBackend",
     "StepInfo",
     "StepRule",

@@ -10,6 +10,7 @@ an offset into it.
 
 from __future__ import annotations
 
+import itertools
 import os
 import sys
 from collections.abc import Callable
@@ -28,7 +29,7 @@ from gfpas.workers import worker_pool
 Objective = Callable[[np.ndarray, int], float]
 """F(θ, seed): the value (a reward, maximised) of parameters θ under evaluation seed `seed`."""
 
-BACKENDS = ("serial", "process")
+BACKENDS = ("serial", "process", "ray")
 
 
 class EvaluationBackend(Protocol):
@@ -116,18 +117,39 @@ def _attach(name: str) -> shared_memory.SharedMemory:
     return _attached[name]
 
 
+def _table(key: tuple) -> NoiseTable:
+    """This process's copy of the noise table `key` names, built on first use."""
+    if key not in _tables:
+        _tables[key] = NoiseTable(*key)
+    return _tables[key]
+
+
+def member_candidate(
+    center: np.ndarray,
+    c: float,
+    member: int,
+    deltas: np.ndarray | None = None,
+    table: tuple | None = None,
+    offsets: tuple[int, ...] | None = None,
+) -> np.ndarray:
+    """Member `member` of a population, formed where it is evaluated: centre ± c·Δ with Δ a
+    row of `deltas`, or the slice of noise table `table` at its direction's offset. The same
+    float32 arithmetic as Population.candidate, so every backend evaluates the same vector."""
+    direction, negative = divmod(member, 2)
+    if table is not None:
+        offset = offsets[direction]
+        delta = _table(table).values[offset : offset + center.size]
+    else:
+        delta = deltas[direction]
+    return center + np.float32((-1.0 if negative else 1.0) * c) * delta
+
+
 def _shared_candidate(shared: SharedPopulation, member: int) -> np.ndarray:
     center = np.ndarray((shared.dim,), np.float32, _attach(shared.center).buf)
-    direction, negative = divmod(member, 2)
-    if shared.table is not None:
-        if shared.table not in _tables:
-            _tables[shared.table] = NoiseTable(*shared.table)
-        offset = shared.offsets[direction]
-        delta = _tables[shared.table].values[offset : offset + shared.dim]
-    else:
+    deltas = None
+    if shared.table is None:
         deltas = np.ndarray((shared.directions, shared.dim), np.float32, _attach(shared.deltas).buf)
-        delta = deltas[direction]
-    return center + np.float32((-1.0 if negative else 1.0) * shared.c) * delta
+    return member_candidate(center, shared.c, member, deltas, shared.table, shared.offsets)
 
 
 def _evaluate_member(objective: Objective, shared: SharedPopulation, member: int, seed: int):
@@ -180,9 +202,104 @@ class ProcessBackend:
         self.close()
 
 
-def make_backend(kind: str, workers: int = 2) -> SerialBackend | ProcessBackend:
+class _EvaluationActor:
+    """A long-lived Ray actor on one core: evaluates a contiguous chunk of each population."""
+
+    def __init__(self) -> None:
+        single_threaded_worker()
+
+    def evaluate(
+        self,
+        objective: Objective,
+        center: np.ndarray,
+        deltas: np.ndarray | None,
+        table: tuple | None,
+        offsets: tuple[int, ...] | None,
+        c: float,
+        members: list[int],
+        seeds: list[int],
+    ) -> list[float]:
+        return [
+            float(objective(member_candidate(center, c, j, deltas, table, offsets), seed))
+            for j, seed in zip(members, seeds, strict=True)
+        ]
+
+
+def connect_ray(address: str, workers: int) -> None:
+    """Join the Ray cluster `address` names (evaluation.ray_address): "local" starts one in
+    this process with `workers` CPUs unless one is running, "auto" finds a running one,
+    anything else is a cluster's address."""
+    import ray
+
+    if ray.is_initialized():
+        return
+    quiet = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+    if address == "local":
+        ray.init(num_cpus=workers, **quiet)
+    else:
+        ray.init(address=address, **quiet)
+
+
+class RayBackend:
+    """`workers` long-lived Ray actors (one CPU and one BLAS thread each); per iteration the
+    centre and the directions are put once in the object store (with a noise table only the
+    offsets travel), and the population is split into contiguous chunks, one per actor, as
+    EvoTorch splits it. Actors read the arrays zero-copy and form their candidates."""
+
+    def __init__(self, workers: int, address: str = "local") -> None:
+        import ray
+
+        if workers < 1:
+            raise ValueError(f"evaluation.workers={workers!r} is not allowed: must be >= 1")
+        connect_ray(address, workers)
+        actor = ray.remote(num_cpus=1)(_EvaluationActor)
+        self._actors = [actor.remote() for _ in range(workers)]
+
+    def evaluate(self, objective: Objective, population: Population) -> np.ndarray:
+        import ray
+
+        center = ray.put(np.asarray(population.center, dtype=np.float32))
+        table = population.table_key
+        deltas = None if table else ray.put(np.asarray(population.deltas, dtype=np.float32))
+        offsets = tuple(int(o) for o in population.offsets) if table else None
+        bounds = np.linspace(0, len(population), len(self._actors) + 1).round().astype(int)
+        chunks = [
+            actor.evaluate.remote(
+                objective,
+                center,
+                deltas,
+                table,
+                offsets,
+                float(population.c),
+                list(range(a, b)),
+                [int(s) for s in population.seeds[a:b]],
+            )
+            for actor, (a, b) in zip(self._actors, itertools.pairwise(bounds), strict=True)
+            if b > a
+        ]
+        return np.array([v for chunk in ray.get(chunks) for v in chunk], dtype=np.float64)
+
+    def close(self) -> None:
+        import ray
+
+        for actor in self._actors:
+            ray.kill(actor)
+        self._actors = []
+
+    def __enter__(self) -> RayBackend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def make_backend(
+    kind: str, workers: int = 2, ray_address: str = "local"
+) -> SerialBackend | ProcessBackend | RayBackend:
     if kind == "serial":
         return SerialBackend()
     if kind == "process":
         return ProcessBackend(workers)
+    if kind == "ray":
+        return RayBackend(workers, ray_address)
     raise ValueError(f"evaluation.backend={kind!r} is not allowed: choose one of {BACKENDS}")

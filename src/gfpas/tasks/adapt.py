@@ -22,7 +22,13 @@ from omegaconf import DictConfig, OmegaConf
 from gfpas.adapt.lifetime import Lifetime, averaged_reward
 from gfpas.adapt.loop import AdaptPlan, adapt
 from gfpas.adapt.policy import Parameterisation, PolicyFamily
-from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
+from gfpas.adapt.rollouts import (
+    EnvPool,
+    ProcessRollouts,
+    RayRollouts,
+    lockstep,
+    one_at_a_time,
+)
 from gfpas.driving.actions import LABELS
 from gfpas.driving.env import as_domain
 from gfpas.driving.scenes import stalled_car_frame
@@ -187,6 +193,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
 def _rollouts(cfg: DictConfig, family: PolicyFamily, domains: dict):
     if cfg.evaluation.backend.value == "process":
         pool = ProcessRollouts(family, domains, cfg.evaluation.workers)
+        return pool, pool.close
+    if cfg.evaluation.backend.value == "ray":
+        pool = RayRollouts(family, domains, cfg.evaluation.workers, cfg.evaluation.ray_address)
         return pool, pool.close
     envs = EnvPool(domains)
     drive = lockstep if cfg.task.rollout is Rollout.lockstep else one_at_a_time

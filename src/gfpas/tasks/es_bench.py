@@ -39,7 +39,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     run_name = f"{name}-{task.dim}-{optimizer_cfg.noise.value}-{optimizer_cfg.estimator.value}"
     with (
         tracked_run(cfg, run_name, tags, state_dir=checkpointer.directory) as run_id,
-        make_backend(cfg.evaluation.backend.value, cfg.evaluation.workers) as backend,
+        make_backend(
+            cfg.evaluation.backend.value, cfg.evaluation.workers, cfg.evaluation.ray_address
+        ) as backend,
     ):
         # Only under the run's lock on the state directory: a run of this config may be live.
         if not cfg.resume:
