@@ -1,10 +1,11 @@
-"""The process backend against the serial one, side by side in one run.
+"""The process and Ray backends against the serial one, side by side in one run.
 
 Both run the same iterations of the same optimizer from the same seed (their iterates are
 compared too); the pool is started and warmed before timing. Rows: a slow objective (≥ 50 ms
 a call, where parallel workers pay: target ≥ 1.8× on 2 cores) and a cheap one at the large
 network's 2.2 M weights (where shipping candidates used to cost more than evaluating them:
 target no slower than serial), each with fresh directions and with a shared noise table.
+The Ray backend runs on a local Ray instance with `--workers` CPUs (skipped without ray).
 """
 
 from __future__ import annotations
@@ -16,7 +17,14 @@ import time
 
 import numpy as np
 
-from gfpas.es import GradientFreeOptimizer, OptimizerConfig, ProcessBackend, SerialBackend, optimize
+from gfpas.es import (
+    GradientFreeOptimizer,
+    OptimizerConfig,
+    ProcessBackend,
+    RayBackend,
+    SerialBackend,
+    optimize,
+)
 from gfpas.es.objectives import slow_sphere, sphere
 
 
@@ -51,11 +59,15 @@ def main() -> None:
     )
     print(
         f"{'objective':<10} {'n':>10} {'directions':<10} {'serial s':>9} {'process s':>10} "
-        f"{'speed-up':>9} {'same iterates':>14}"
+        f"{'ray s':>7} {'process x':>10} {'ray x':>6} {'same iterates':>14}"
     )
+    try:
+        import ray  # noqa: F401
+
+        ray_backend = RayBackend(args.workers)
+    except ImportError:
+        ray_backend = None
     with ProcessBackend(args.workers) as backend:
-        warm = GradientFreeOptimizer(OptimizerConfig(population=args.workers))
-        backend.evaluate(sphere, warm.ask(warm.init(np.ones(10), 0))[0])
         for label, objective, dim in cases:
             for table in (0, args.table):
                 cfg = OptimizerConfig(population=args.population, noise_table_size=table)
@@ -63,11 +75,18 @@ def main() -> None:
                     SerialBackend(), objective, cfg, dim, args.iterations
                 )
                 process_s, process_theta = timed(backend, objective, cfg, dim, args.iterations)
+                same = np.array_equal(serial_theta, process_theta)
+                ray_s = float("nan")
+                if ray_backend is not None:
+                    ray_s, ray_theta = timed(ray_backend, objective, cfg, dim, args.iterations)
+                    same = same and np.array_equal(serial_theta, ray_theta)
                 print(
                     f"{label:<10} {dim:>10,} {'table' if table else 'fresh':<10} "
-                    f"{serial_s:>9.2f} {process_s:>10.2f} {serial_s / process_s:>8.2f}x "
-                    f"{np.array_equal(serial_theta, process_theta)!s:>14}"
+                    f"{serial_s:>9.2f} {process_s:>10.2f} {ray_s:>7.2f} "
+                    f"{serial_s / process_s:>9.2f}x {serial_s / ray_s:>5.2f}x {same!s:>14}"
                 )
+    if ray_backend is not None:
+        ray_backend.close()
 
 
 if __name__ == "__main__":
