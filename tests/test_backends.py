@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 import gfpas.tasks
 from gfpas import schema
@@ -56,7 +57,10 @@ def test_workers_get_block_names_and_offsets_not_candidates():
             shared = backend.share(population)
             assert len(pickle.dumps(shared)) < 1000  # a candidate alone is 400 kB
             values = backend.evaluate(objectives.sphere, population)
-        expected = [objectives.sphere(population.candidate(j)) for j in range(len(population))]
+        # The workers' BLAS runs one thread; a dot product of 100 k numbers on several threads
+        # sums in another order, so the reference is computed on one thread too.
+        with threadpool_limits(1):
+            expected = [objectives.sphere(population.candidate(j)) for j in range(len(population))]
         assert values.tolist() == expected
 
 

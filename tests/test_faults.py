@@ -462,10 +462,13 @@ def test_an_export_never_takes_a_shipped_models_name(make_cfg, tmp_path):
     with pytest.raises(ValueError, match=overwritten):
         validate(at_checkout)
     validate(make_cfg(*SEARCH, "task.export_name=found"))
-    # The study's searches export under names the checkout does not ship.
-    for strategy in ("es", "random"):
-        validate(make_cfg("+experiment=search_small", f"task.strategy={strategy}"))
-    validate(make_cfg("+experiment=search_large"))
+    # The study's searches (run from the checkout, as make reproduce-tables runs them) export
+    # under names the checkout does not ship; an earlier export of theirs there is rewritten.
+    studies = [["+experiment=search_small", f"task.strategy={s}"] for s in ("es", "random")]
+    for overrides in [*studies, ["+experiment=search_large"]]:
+        study = make_cfg(*overrides)
+        study.paths.root_dir = str(CONF_DIR.parent)
+        validate(study)
 
 
 # --- worker processes die with the process that started them ---------------------------------
