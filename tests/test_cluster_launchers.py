@@ -31,18 +31,24 @@ def assert_four_jobs_under_one_parent(store) -> None:
 
 
 @pytest.mark.parametrize(
-    "launcher",
+    ("plugin", "launcher"),
     [
-        ["hydra/launcher=ray_cluster", "hydra.launcher.ray.init.num_cpus=2"],
-        ["hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10"],
+        # In the `cluster` extra (pip install -e '.[cluster]'), not in dev: see pyproject.toml.
+        (
+            "hydra_ray_launcher",
+            ["hydra/launcher=ray_cluster", "hydra.launcher.ray.init.num_cpus=2"],
+        ),
+        (
+            "hydra_submitit_launcher",
+            ["hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10"],
+        ),
     ],
     ids=["ray", "submitit_local"],
 )
 def test_a_sweep_on_a_cluster_launcher_finishes_every_job_under_its_parent(
-    run_cli, store, launcher, monkeypatch
+    run_cli, store, plugin, launcher, monkeypatch
 ):
-    pytest.importorskip("hydra_plugins.hydra_ray_launcher")
-    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    pytest.importorskip(f"hydra_plugins.{plugin}")
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
     run_cli(*SWEEP, *launcher, timeout=400)
     assert_four_jobs_under_one_parent(store)
