@@ -9,25 +9,9 @@ from __future__ import annotations
 
 import pytest
 
-from tests.test_tracking import all_runs
+from tests.test_tracking import assert_jobs_finished_under_one_parent
 
 SWEEP = ["preset=smoke", "-m", "optimizer=laplace,rademacher", "optimizer.estimator=es,spsa"]
-
-
-def assert_four_jobs_under_one_parent(store) -> None:
-    runs = all_runs(store)
-    (parent,) = [r for r in runs if r.data.tags.get("gfpas.role") == "sweep"]
-    children = [r for r in runs if r is not parent]
-    assert parent.info.status == "FINISHED"
-    assert sorted(r.info.run_name for r in children) == [
-        "sphere-10-laplace-es",
-        "sphere-10-laplace-spsa",
-        "sphere-10-rademacher-es",
-        "sphere-10-rademacher-spsa",
-    ]
-    for child in children:
-        assert child.data.tags["mlflow.parentRunId"] == parent.info.run_id
-        assert child.info.status == "FINISHED"
 
 
 @pytest.mark.parametrize(
@@ -51,4 +35,5 @@ def test_a_sweep_on_a_cluster_launcher_finishes_every_job_under_its_parent(
     pytest.importorskip(f"hydra_plugins.{plugin}")
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
     run_cli(*SWEEP, *launcher, timeout=400)
-    assert_four_jobs_under_one_parent(store)
+    jobs = [f"sphere-10-{n}-{e}" for n in ("laplace", "rademacher") for e in ("es", "spsa")]
+    assert_jobs_finished_under_one_parent(store, jobs)

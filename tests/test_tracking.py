@@ -93,14 +93,18 @@ def test_multirun_nests_jobs_under_a_parent(run_cli, store):
         "optimizer.estimator=es",
         "hydra/launcher=local",
     )
+    assert_jobs_finished_under_one_parent(
+        store, ["sphere-10-laplace-es", "sphere-10-rademacher-es"]
+    )
+
+
+def assert_jobs_finished_under_one_parent(store, job_names: list[str]) -> None:
+    """One FINISHED sweep parent run, and a FINISHED child run under it per named job."""
     runs = all_runs(store)
     (parent,) = [r for r in runs if r.data.tags.get("gfpas.role") == "sweep"]
     children = [r for r in runs if r is not parent]
     assert parent.info.status == "FINISHED"
-    assert sorted(r.info.run_name for r in children) == [
-        "sphere-10-laplace-es",
-        "sphere-10-rademacher-es",
-    ]
+    assert sorted(r.info.run_name for r in children) == sorted(job_names)
     for child in children:
         assert child.data.tags["mlflow.parentRunId"] == parent.info.run_id
         assert child.info.status == "FINISHED"
