@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from gfpas.models.data import Balance, EpochShuffle, balance_weights
+from gfpas.models.balance import BalanceConfig, balance_weights
+from gfpas.models.data import EpochShuffle
 
 
 def labels_with_braking(frames: int, braking: int) -> np.ndarray:
@@ -14,7 +15,7 @@ def labels_with_braking(frames: int, braking: int) -> np.ndarray:
 
 def test_balanced_epoch_draws_the_rare_action_at_its_share():
     labels = labels_with_braking(1000, 10)  # 1 % hard braking
-    weights = balance_weights(labels, Balance("brake", 0.5, 0.2))
+    weights = balance_weights(labels, BalanceConfig("brake", 0.5, 0.2))
     assert weights is not None and weights.sum() == pytest.approx(1.0)
     drawn = np.array(list(EpochShuffle(len(labels), seed=3, weights=weights)))
     assert len(drawn) == len(labels)
@@ -25,12 +26,12 @@ def test_balanced_epoch_draws_the_rare_action_at_its_share():
 
 
 def test_no_rare_frames_or_share_already_met_leaves_plain_shuffling():
-    assert balance_weights(labels_with_braking(100, 0), Balance("brake", 0.5, 0.2)) is None
-    assert balance_weights(labels_with_braking(100, 30), Balance("brake", 0.5, 0.2)) is None
+    assert balance_weights(labels_with_braking(100, 0), BalanceConfig("brake", 0.5, 0.2)) is None
+    assert balance_weights(labels_with_braking(100, 30), BalanceConfig("brake", 0.5, 0.2)) is None
 
 
 def test_draws_are_a_function_of_seed_and_epoch():
-    weights = balance_weights(labels_with_braking(200, 4), Balance("brake", 0.5, 0.3))
+    weights = balance_weights(labels_with_braking(200, 4), BalanceConfig("brake", 0.5, 0.3))
     first, again = EpochShuffle(200, 7, weights), EpochShuffle(200, 7, weights)
     epoch0 = list(first)
     first.set_epoch(1)
@@ -41,8 +42,6 @@ def test_draws_are_a_function_of_seed_and_epoch():
 
 
 def test_balance_label_and_share_are_checked():
-    from gfpas.tasks.configs import BalanceConfig
-
     with pytest.raises(ValueError, match=r"balance\.label='speed'.*throttle, brake"):
         BalanceConfig(label="speed")
     with pytest.raises(ValueError, match=r"task\.balance\.share=1\.0"):

@@ -8,7 +8,6 @@ only.
 from __future__ import annotations
 
 import multiprocessing
-import os
 import shutil
 import socket
 import tempfile
@@ -154,7 +153,6 @@ def test_artifacts_go_through_the_server_and_another_process_reads_them(server, 
 
 def test_the_server_refuses_to_start_without_postgres(monkeypatch):
     monkeypatch.setattr(tracking_server, "DEFAULT_PG_BIN", Path("/nonexistent"))
-    monkeypatch.setenv("PATH", os.defpath if "initdb" not in os.defpath else "")
     monkeypatch.setattr(tracking_server.shutil, "which", lambda name: None)
     with pytest.raises(FileNotFoundError, match="initdb, pg_ctl"):
         tracking_server.pg_bin()

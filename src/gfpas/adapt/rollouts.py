@@ -3,17 +3,15 @@ policy at a time (the reference the bench compares against), or split across pro
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from gfpas.adapt.policy import PolicyFamily
 from gfpas.driving.domains import DomainConfig
 from gfpas.driving.env import DriveEnv
 from gfpas.driving.rollout import Episode, EpisodeRun
-from gfpas.es.backends import connect_ray, single_threaded_worker
+from gfpas.es.backends import connect_ray, contiguous_chunks, single_threaded_worker
 from gfpas.workers import worker_pool
 
 
@@ -92,7 +90,6 @@ _WORKER: dict = {}
 
 def _init_worker(family: PolicyFamily, domains: dict[str, DomainConfig]) -> None:
     single_threaded_worker()
-    torch.set_num_threads(1)
     _WORKER["family"] = family
     _WORKER["envs"] = EnvPool(domains)
 
@@ -110,11 +107,9 @@ class ProcessRollouts:
         self._pool = worker_pool(workers, _init_worker, (family, domains))
 
     def __call__(self, weights: np.ndarray, jobs: list[list[EpisodeJob]]) -> list[list[Episode]]:
-        bounds = np.linspace(0, len(jobs), self.workers + 1).round().astype(int)
         futures = [
             self._pool.submit(_lockstep_chunk, weights[a:b], jobs[a:b])
-            for a, b in itertools.pairwise(bounds)
-            if b > a
+            for a, b in contiguous_chunks(len(jobs), self.workers)
         ]
         return [episodes for future in futures for episodes in future.result()]
 
@@ -153,11 +148,12 @@ class RayRollouts:
         import ray
 
         shared = ray.put(weights)
-        bounds = np.linspace(0, len(jobs), len(self._actors) + 1).round().astype(int)
         chunks = [
-            actor.drive.remote(shared, int(a), int(b), jobs[a:b])
-            for actor, (a, b) in zip(self._actors, itertools.pairwise(bounds), strict=True)
-            if b > a
+            actor.drive.remote(shared, a, b, jobs[a:b])
+            # Fewer members than actors leave the last actors idle.
+            for actor, (a, b) in zip(
+                self._actors, contiguous_chunks(len(jobs), len(self._actors)), strict=False
+            )
         ]
         return [episodes for chunk in ray.get(chunks) for episodes in chunk]
 

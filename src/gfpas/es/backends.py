@@ -22,7 +22,7 @@ from typing import Protocol
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from gfpas.es.engine import Population
+from gfpas.es.engine import Population, perturbed
 from gfpas.es.noise import NoiseTable
 from gfpas.workers import worker_pool
 
@@ -132,16 +132,22 @@ def member_candidate(
     table: tuple | None = None,
     offsets: tuple[int, ...] | None = None,
 ) -> np.ndarray:
-    """Member `member` of a population, formed where it is evaluated: centre ± c·Δ with Δ a
-    row of `deltas`, or the slice of noise table `table` at its direction's offset. The same
-    float32 arithmetic as Population.candidate, so every backend evaluates the same vector."""
-    direction, negative = divmod(member, 2)
+    """Member `member` of a population, formed where it is evaluated: along a row of
+    `deltas`, or along the slice of noise table `table` at its direction's offset."""
+    direction = member // 2
     if table is not None:
         offset = offsets[direction]
         delta = _table(table).values[offset : offset + center.size]
     else:
         delta = deltas[direction]
-    return center + np.float32((-1.0 if negative else 1.0) * c) * delta
+    return perturbed(center, c, member, delta)
+
+
+def contiguous_chunks(count: int, parts: int) -> list[tuple[int, int]]:
+    """range(count) cut into at most `parts` contiguous, non-empty (start, end) pieces of
+    near-equal size: how a population is split over workers, as EvoTorch splits it."""
+    bounds = np.linspace(0, count, parts + 1).round().astype(int)
+    return [(int(a), int(b)) for a, b in itertools.pairwise(bounds) if b > a]
 
 
 def _shared_candidate(shared: SharedPopulation, member: int) -> np.ndarray:
@@ -262,7 +268,6 @@ class RayBackend:
         table = population.table_key
         deltas = None if table else ray.put(np.asarray(population.deltas, dtype=np.float32))
         offsets = tuple(int(o) for o in population.offsets) if table else None
-        bounds = np.linspace(0, len(population), len(self._actors) + 1).round().astype(int)
         chunks = [
             actor.evaluate.remote(
                 objective,
@@ -274,8 +279,10 @@ class RayBackend:
                 list(range(a, b)),
                 [int(s) for s in population.seeds[a:b]],
             )
-            for actor, (a, b) in zip(self._actors, itertools.pairwise(bounds), strict=True)
-            if b > a
+            # Fewer members than actors leave the last actors idle.
+            for actor, (a, b) in zip(
+                self._actors, contiguous_chunks(len(population), len(self._actors)), strict=False
+            )
         ]
         return np.array([v for chunk in ray.get(chunks) for v in chunk], dtype=np.float64)
 

@@ -36,9 +36,14 @@ class Population:
         return 2 * len(self.deltas)
 
     def candidate(self, j: int) -> np.ndarray:
-        direction, negative = divmod(j, 2)
-        sign = -1.0 if negative else 1.0
-        return self.center + np.float32(sign * self.c) * self.deltas[direction]
+        return perturbed(self.center, self.c, j, self.deltas[j // 2])
+
+
+def perturbed(center: np.ndarray, c: float, member: int, delta: np.ndarray) -> np.ndarray:
+    """Member `member` of a population along its direction `delta`: θ + cΔ for even members,
+    θ − cΔ for odd ones, in float32. Every backend forms its candidates with this, so all
+    evaluate the same vectors."""
+    return center + np.float32((-1.0 if member % 2 else 1.0) * c) * delta
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import lightning as L
@@ -11,8 +10,8 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Sampler, Subset
 
-from gfpas.driving.actions import LABELS
 from gfpas.driving.dataset import DemoSplit
+from gfpas.models.balance import BalanceConfig, balance_weights
 
 
 class FrameDataset(Dataset):
@@ -86,26 +85,6 @@ class EpochShuffle(Sampler[int]):
         return iter(drawn.tolist())
 
 
-@dataclass(frozen=True)
-class Balance:
-    """Oversampling of a rare action: frames whose `label` is at least `threshold` make up
-    `share` of each training epoch (drawn with replacement), where they are rarer than that."""
-
-    label: str
-    threshold: float
-    share: float
-
-
-def balance_weights(labels: np.ndarray, balance: Balance) -> np.ndarray | None:
-    """Per-frame sampling weights under `balance` for (N, 3) `labels`; None (plain shuffling)
-    when there is no rare frame, or they already make up `share`."""
-    rare = labels[:, LABELS.index(balance.label)] >= balance.threshold
-    count = int(rare.sum())
-    if count == 0 or count == len(rare) or count / len(rare) >= balance.share:
-        return None
-    return np.where(rare, balance.share / count, (1.0 - balance.share) / (len(rare) - count))
-
-
 class DemoDataModule(L.LightningDataModule):
     """Train/val/test loaders; `limits` caps a split's frames (evenly spaced), as the search's
     children train on a subset to keep a child training short; `extra_train` shards (DAgger's
@@ -120,7 +99,7 @@ class DemoDataModule(L.LightningDataModule):
         seed: int = 0,
         limits: dict[str, int | None] | None = None,
         extra_train: tuple[Path, ...] = (),
-        balance: Balance | None = None,
+        balance: BalanceConfig | None = None,
     ):
         super().__init__()
         self.root = Path(root)

@@ -19,6 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 from gfpas.driving.dataset import episode_seed
 from gfpas.identity import identity
 from gfpas.models.arch import ArchSpec
+from gfpas.models.balance import BalanceConfig
 from gfpas.models.builder import parameter_count
 from gfpas.models.cloning import (
     BehaviouralCloning,
@@ -29,7 +30,7 @@ from gfpas.models.cloning import (
 )
 from gfpas.models.closed_loop import drive_policy, network_policy
 from gfpas.models.dagger import relabelled_shard
-from gfpas.models.data import Balance, DemoDataModule, channel_statistics
+from gfpas.models.data import DemoDataModule, channel_statistics
 from gfpas.progress import ProgressLine
 from gfpas.stages import stage_lock
 from gfpas.tasks.collect import ensure_dataset
@@ -147,7 +148,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     ) as run_id:
         L.seed_everything(cfg.seed, workers=True, verbose=False)
         log_demonstrations(root, DEMO_SPLITS)
-        balance = Balance(**task.balance) if task.balance.share > 0 else None
+        balance = BalanceConfig(**task.balance) if task.balance.share > 0 else None
         data = DemoDataModule(root, task.batch_size, task.num_workers, cfg.seed, balance=balance)
         mean, std = channel_statistics(data.splits["train"], seed=cfg.seed)
         epochs = task.epochs + task.dagger.rounds * task.dagger.epochs

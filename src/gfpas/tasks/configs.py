@@ -20,9 +20,9 @@ from enum import Enum
 from omegaconf import MISSING
 
 from gfpas.adapt.config import ConvergenceConfig, Perturbation
-from gfpas.driving.actions import LABELS
 from gfpas.driving.domains import DomainConfig
 from gfpas.driving.noise_injection import ActionNoiseConfig
+from gfpas.models.balance import BalanceConfig
 from gfpas.search.config import (
     ChildTrainingConfig,
     ControllerConfig,
@@ -133,24 +133,6 @@ class DaggerConfig:
 class LrSchedule(str, Enum):
     constant = "constant"
     cosine = "cosine"
-
-
-@dataclass
-class BalanceConfig:
-    """`task.balance` of task=bc: frames whose `label` is at least `threshold` make up `share`
-    of each training epoch (drawn with replacement); share 0 shuffles plainly."""
-
-    label: str = "brake"
-    threshold: float = 0.5
-    share: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.label not in LABELS:
-            raise ValueError(
-                f"task.balance.label={self.label!r} is not allowed: one of {', '.join(LABELS)}"
-            )
-        if not 0.0 <= self.share < 1.0:
-            raise ValueError(f"task.balance.share={self.share!r} is not allowed: must be in [0, 1)")
 
 
 @dataclass

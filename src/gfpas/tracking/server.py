@@ -147,6 +147,10 @@ def stop(process: subprocess.Popen) -> None:
             process.wait()
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> None:
     from gfpas.tracking.store import project_root
 
@@ -163,7 +167,7 @@ def main(argv: list[str] | None = None) -> None:
     server.start_database()
     process = server.start_mlflow()
     # SIGTERM as Ctrl-C: both stop the server and the database below.
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         server.wait_until_up(process)
         print(
