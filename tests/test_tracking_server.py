@@ -156,3 +156,40 @@ def test_the_server_refuses_to_start_without_postgres(monkeypatch):
     monkeypatch.setattr(tracking_server.shutil, "which", lambda name: None)
     with pytest.raises(FileNotFoundError, match="initdb, pg_ctl"):
         tracking_server.pg_bin()
+
+
+class RacingClient:
+    """A client whose first tag write loses the insert race to another job's same tag."""
+
+    def __init__(self):
+        self.tags: dict[str, str] = {}
+        self.writes = 0
+
+    def set_experiment_tag(self, experiment_id, key, value):
+        self.writes += 1
+        if self.writes == 1:
+            self.tags[key] = "the other job's value"
+            raise RuntimeError('duplicate key value violates unique constraint "experiment_tag_pk"')
+        self.tags[key] = value
+
+    def get_experiment(self, experiment_id):
+        return type("Experiment", (), {"tags": self.tags})()
+
+
+def test_a_tag_write_losing_the_insert_race_sets_the_tag_again():
+    from gfpas.tracking.store import _set_experiment_tag
+
+    client = RacingClient()
+    _set_experiment_tag(client, "1", "mlflow.note.content", "mine")
+    assert client.tags == {"mlflow.note.content": "mine"}
+
+
+def test_a_tag_write_failing_for_another_reason_is_not_hidden():
+    from gfpas.tracking.store import _set_experiment_tag
+
+    class Refusing(RacingClient):
+        def set_experiment_tag(self, experiment_id, key, value):
+            raise RuntimeError("permission denied")
+
+    with pytest.raises(RuntimeError, match="permission denied"):
+        _set_experiment_tag(Refusing(), "1", "mlflow.note.content", "mine")

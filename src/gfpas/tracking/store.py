@@ -153,8 +153,23 @@ def ensure_experiment(
         wanted[DESCRIPTION_TAG] = default_description(name, task)
     for key, value in wanted.items():
         if tags.get(key) != value:
-            client.set_experiment_tag(experiment_id, key, value)
+            _set_experiment_tag(client, experiment_id, key, value)
     return experiment_id
+
+
+def _set_experiment_tag(client: MlflowClient, experiment_id: str, key: str, value: str) -> None:
+    """Set one experiment tag where parallel jobs may set the same one at once.
+
+    A SQL store inserts a new tag after looking it up, so of two jobs both seeing it absent the
+    second meets a unique-key violation (seen on PostgreSQL under six writers). The tag then
+    exists; setting it again updates it.
+    """
+    try:
+        client.set_experiment_tag(experiment_id, key, value)
+    except Exception:
+        if key not in client.get_experiment(experiment_id).tags:
+            raise
+        client.set_experiment_tag(experiment_id, key, value)
 
 
 def open_experiment(uri: str, tracking: Any, task: str) -> tuple[MlflowClient, str]:
