@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gfpas import schema
 from gfpas.es import (
     GradientFreeOptimizer,
     OptimizerConfig,
@@ -14,7 +13,6 @@ from gfpas.es import (
     objectives,
     optimize,
 )
-from gfpas.tasks import run_task
 
 ray = pytest.importorskip("ray")  # in the dev extra: CI runs these
 from ray.cluster_utils import Cluster  # noqa: E402
@@ -61,23 +59,24 @@ def test_actors_split_the_population_and_return_it_in_member_order(cluster):
     assert values.tolist() == expected
 
 
-def test_adaptation_rollouts_on_ray_count_what_serial_counts(make_cfg, tmp_path, cluster):
-    task = ["task=adapt", "preset=smoke", "model=tiny", "optimizer.population=2",
-            "task.init=random", "task.stop_at_convergence=false"]  # fmt: skip
-    results = {}
-    for backend in ("serial", "ray"):
-        cfg = make_cfg(
-            *task,
-            f"evaluation.backend={backend}",
-            "evaluation.workers=2",
-            f"evaluation.ray_address={cluster.address}",
-            "tracking.enabled=false",
-            f"paths.state_dir={tmp_path}/{backend}",
-        )
-        schema.validate(cfg)
-        results[backend] = run_task(cfg)
-    lives = results["serial"]["lifetime"], results["ray"]["lifetime"]
-    for counters in ("counters", "centre_counters"):
-        distances = [life[counters].pop("distance_m") for life in lives]
-        assert distances[1] == pytest.approx(distances[0], rel=1e-6)
-    assert lives[1] == lives[0]
+def test_adaptation_rollouts_on_ray_drive_what_lockstep_drives(cluster):
+    """The rollouts task=adapt runs with evaluation.backend=ray: a population split over the
+    cluster's two actors drives the episodes a single process drives, member for member."""
+    from gfpas.adapt.loop import episode_jobs
+    from gfpas.adapt.rollouts import EnvPool, RayRollouts, lockstep
+    from tests.test_adapt import SHORT, tiny_family
+
+    family = tiny_family()
+    rng = np.random.default_rng(0)
+    weights = family.flat()[None] + rng.laplace(0, 0.07, (3, family.dim)).astype(np.float32)
+    jobs = [episode_jobs(s, ("source", "target"), 1) for s in (1, 1, 2)]
+    here = lockstep(family, weights, jobs, EnvPool(SHORT))
+    pool = RayRollouts(family, SHORT, workers=2, address=cluster.address)
+    try:
+        spread = pool(weights, jobs)
+    finally:
+        pool.close()
+    assert [[e.reward for e in m] for m in spread] == [[e.reward for e in m] for m in here]
+    assert [[e.counters.steps for e in m] for m in spread] == [
+        [e.counters.steps for e in m] for m in here
+    ]

@@ -5,7 +5,6 @@ converges or the budget is spent."""
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -15,10 +14,11 @@ from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, averaged_reward, h
 from gfpas.adapt.policy import Parameterisation
 from gfpas.adapt.rollouts import EpisodeJob
 from gfpas.driving.rollout import Episode
+from gfpas.es import loop as es_loop
 from gfpas.es.checkpoint import Checkpointer
-from gfpas.es.engine import GradientFreeOptimizer
+from gfpas.es.engine import GradientFreeOptimizer, Population
+from gfpas.es.loop import Evaluated
 from gfpas.es.state import ESState
-from gfpas.progress import ProgressLine
 from gfpas.tracking.metrics import es_step_metrics, log_metrics
 
 log = logging.getLogger(__name__)
@@ -76,49 +76,9 @@ def adapt(
     perturbed policies drive their episodes and the optimizer steps. Every episode of the
     centre and of every member counts toward the lifetime's crashes and lane violations.
     """
-    dim = parameterisation.origin.size
-    state = checkpointer.load()
-    if state is None:
-        state = optimizer.init(np.zeros(dim, dtype=np.float32), seed)
-    elif state.dim != dim:
-        raise ValueError(
-            f"checkpoint {checkpointer.path} holds {state.dim} weights but this policy has "
-            f"{dim}: delete it or point the run at another state directory"
-        )
-    else:
-        log.info("resuming adaptation from %s at iteration %d", checkpointer.path, state.iteration)
-    lifetime = Lifetime.from_json(state.extra.get("lifetime"))
-    if state.extra.get("finished"):
-        return state, lifetime
-    progress = ProgressLine(
-        plan.iterations, "adapt", every_s=progress_every_s, start=state.iteration
-    )
-    centre = centre_jobs(seed, plan.reward_on, plan.centre_episodes)
-    while True:
-        started = time.perf_counter()
-        # One member per centre episode, so they drive in lockstep and split across workers.
-        centre_weights = np.repeat(parameterisation.weights(state.theta)[None], len(centre), 0)
-        centre_episodes = [
-            e for member in rollouts(centre_weights, [[job] for job in centre]) for e in member
-        ]
-        centre_reward = float(np.mean([e.reward_pct for e in centre_episodes]))
-        lifetime.add(centre_episodes, centre=True)
-        lifetime.centre_rewards.append(centre_reward)
-        if lifetime.at_convergence is None and has_converged(centre_reward, plan.convergence):
-            lifetime.at_convergence = lifetime.snapshot(state.iteration, state.wall_time_s)
-            log.info("converged at iteration %d: %s", state.iteration, lifetime.at_convergence)
-        done = state.iteration >= plan.iterations or (
-            plan.stop_at_convergence and lifetime.at_convergence is not None
-        )
-        if done:
-            state = state.replace(wall_time_s=state.wall_time_s + time.perf_counter() - started)
-            _log_centre(lifetime, centre_reward, step=state.iteration)
-            _log_counters(lifetime, state.wall_time_s, step=state.iteration)
-            state = state.replace(extra={"lifetime": lifetime.to_json(), "finished": True})
-            checkpointer.save(state)
-            return state, lifetime
-        previous = state.theta
-        population, state = optimizer.ask(state)
+    hooks = _AdaptHooks(parameterisation, rollouts, plan, seed)
+
+    def drive_members(state: ESState, population: Population) -> Evaluated:
         weights = parameterisation.weights(
             np.stack([population.candidate(j) for j in range(len(population))])
         )
@@ -127,36 +87,107 @@ def adapt(
         ]
         episodes = rollouts(weights, jobs)
         values = np.array([np.mean([e.reward_pct for e in member]) for member in episodes])
-        state, info = optimizer.tell(state, population, values)
-        first = len(lifetime.episode_rewards)
-        for member in episodes:
-            lifetime.add(member)
-        state = state.replace(wall_time_s=state.wall_time_s + time.perf_counter() - started)
-        _log_centre(lifetime, centre_reward, step=info.iteration)
-        _log_iteration(state, info, lifetime, values, first, plan.convergence.window, previous)
-        state = state.replace(extra={"lifetime": lifetime.to_json()})
-        checkpointer.save(state)
-        progress.update(
-            state.iteration,
-            centre_reward_pct=centre_reward,
-            member_reward_pct=float(values.mean()),
-            crashes=lifetime.counters.crashes,
-        )
+        return Evaluated(values, episodes)
 
-
-def _log_centre(lifetime: Lifetime, reward: float, step: int) -> None:
-    # The centre of iteration k is the iterate before update k (iteration 0: the start).
-    log_metrics(
-        {
-            "adapt/centre_reward_pct": reward,
-            "adapt/centre_crashes": lifetime.centre_counters.crashes,
-        },
-        step=step,
+    state = es_loop.run(
+        optimizer,
+        drive_members,
+        np.zeros(parameterisation.origin.size, dtype=np.float32),
+        seed,
+        hooks,
+        iterations=plan.iterations,
+        checkpointer=checkpointer,
+        progress_every_s=progress_every_s,
     )
+    return state, hooks.lifetime
+
+
+class _AdaptHooks(es_loop.Hooks):
+    """The centre's drive and the convergence test before each step; the lifetime's
+    accounting of every episode after it, kept in the checkpoint."""
+
+    desc = "adapt"
+
+    def __init__(
+        self, parameterisation: Parameterisation, rollouts: Rollouts, plan: AdaptPlan, seed: int
+    ) -> None:
+        self.parameterisation = parameterisation
+        self.rollouts = rollouts
+        self.plan = plan
+        self.total = plan.iterations
+        self.centre = centre_jobs(seed, plan.reward_on, plan.centre_episodes)
+        self.lifetime = Lifetime()
+        self.centre_reward = float("nan")
+
+    def restore(self, state: ESState) -> None:
+        self.lifetime = Lifetime.from_json(state.extra.get("lifetime"))
+
+    def extra(self) -> dict:
+        return {"lifetime": self.lifetime.to_json()}
+
+    def stop_before(self, state: ESState) -> bool:
+        # One member per centre episode, so they drive in lockstep and split across workers.
+        weights = self.parameterisation.weights(state.theta)
+        centre_weights = np.repeat(weights[None], len(self.centre), 0)
+        driven = self.rollouts(centre_weights, [[job] for job in self.centre])
+        episodes = [e for member in driven for e in member]
+        self.centre_reward = float(np.mean([e.reward_pct for e in episodes]))
+        lifetime = self.lifetime
+        lifetime.add(episodes, centre=True)
+        lifetime.centre_rewards.append(self.centre_reward)
+        if lifetime.at_convergence is None and has_converged(
+            self.centre_reward, self.plan.convergence
+        ):
+            lifetime.at_convergence = lifetime.snapshot(state.iteration, state.wall_time_s)
+            log.info("converged at iteration %d: %s", state.iteration, lifetime.at_convergence)
+        # The centre of iteration k is the iterate before update k (iteration 0: the start).
+        log_metrics(
+            {
+                "adapt/centre_reward_pct": self.centre_reward,
+                "adapt/centre_crashes": lifetime.centre_counters.crashes,
+            },
+            step=state.iteration,
+        )
+        return self.plan.stop_at_convergence and lifetime.at_convergence is not None
+
+    def after_step(self, state, info, evaluated, previous) -> bool:
+        first = len(self.lifetime.episode_rewards)
+        for member in evaluated.payload:
+            self.lifetime.add(member)
+        values = evaluated.values
+        # Logged before the checkpoint: a kill in between re-logs these steps, equal values.
+        log_metrics(
+            {
+                **es_step_metrics(state, info),
+                "adapt/reward_pct": float(values.mean()),
+                "adapt/best_member_reward_pct": float(values.max()),
+                "adapt/averaged_reward_pct": averaged_reward(
+                    self.lifetime.episode_rewards, self.plan.convergence.window
+                ),
+                "adapt/centre_step_rms": float(np.sqrt(np.mean((state.theta - previous) ** 2))),
+            },
+            step=info.iteration,
+        )
+        _log_counters(self.lifetime, state.wall_time_s, step=info.iteration)
+        for index in range(first, len(self.lifetime.episode_rewards)):
+            log_metrics(
+                {"adapt_episode/reward_pct": self.lifetime.episode_rewards[index]}, step=index
+            )
+        return False
+
+    def on_stop(self, state: ESState) -> None:
+        # The last step (the final centre evaluation after the budget) has no update of its own.
+        _log_counters(self.lifetime, state.wall_time_s, step=state.iteration)
+
+    def progress_fields(self, state, info) -> dict:
+        return {
+            "centre_reward_pct": self.centre_reward,
+            "member_reward_pct": info.mean_value,
+            "crashes": self.lifetime.counters.crashes,
+        }
 
 
 def _log_counters(lifetime: Lifetime, wall_time_s: float, step: int) -> None:
-    # The last step (the final centre evaluation after the budget) has no update of its own.
     counters = lifetime.counters
     log_metrics(
         {
@@ -170,22 +201,3 @@ def _log_counters(lifetime: Lifetime, wall_time_s: float, step: int) -> None:
         },
         step=step,
     )
-
-
-def _log_iteration(
-    state, info, lifetime: Lifetime, values, first: int, window: int, previous: np.ndarray
-) -> None:
-    # Logged before the checkpoint: a kill in between re-logs these steps, with equal values.
-    log_metrics(
-        {
-            **es_step_metrics(state, info),
-            "adapt/reward_pct": float(values.mean()),
-            "adapt/best_member_reward_pct": float(values.max()),
-            "adapt/averaged_reward_pct": averaged_reward(lifetime.episode_rewards, window),
-            "adapt/centre_step_rms": float(np.sqrt(np.mean((state.theta - previous) ** 2))),
-        },
-        step=info.iteration,
-    )
-    _log_counters(lifetime, state.wall_time_s, step=info.iteration)
-    for index in range(first, len(lifetime.episode_rewards)):
-        log_metrics({"adapt_episode/reward_pct": lifetime.episode_rewards[index]}, step=index)

@@ -28,8 +28,11 @@ import mlflow
 import numpy as np
 
 from gfpas.atomic import atomic_write_text
+from gfpas.es import loop as es_loop
 from gfpas.es.checkpoint import Checkpointer
-from gfpas.es.engine import GradientFreeOptimizer
+from gfpas.es.engine import GradientFreeOptimizer, Population
+from gfpas.es.loop import Evaluated
+from gfpas.es.state import ESState
 from gfpas.models.arch import ArchSpec
 from gfpas.models.space import SearchSpace
 from gfpas.progress import ProgressLine
@@ -78,72 +81,111 @@ def es_search(
     checkpointer: Checkpointer,
     progress_every_s: float,
 ) -> Tally:
-    state = checkpointer.load()
-    if state is None:
-        state = optimizer.init(controller.initial_weights(seed), seed)
-        state = state.replace(
-            extra={
-                "depth": growth.start_depth,
-                "history": [],
-                "depth_best": [],
-                "growing": True,
-                # The multiplier of the optimizer's perturbation size c_k (see LocalityConfig).
-                "spread": 1.0,
-                "done": False,
-                "tally": None,
-            }
-        )
-    extra = dict(state.extra)
-    tally = Tally.from_json(extra["tally"])
-    progress = ProgressLine(
-        budget.child_trainings, "search", every_s=progress_every_s, start=len(tally.trainings)
+    hooks = _SearchHooks(controller, evaluator, budget, growth, locality, seed)
+    es_loop.run(
+        optimizer,
+        hooks.evaluate,
+        controller.initial_weights(seed),
+        seed,
+        hooks,
+        checkpointer=checkpointer,
+        progress_every_s=progress_every_s,
     )
-    while not extra["done"]:
-        depth = extra["depth"]
-        used = len(tally.trainings)
-        population, state = optimizer.ask(state)
+    return hooks.tally
+
+
+class _SearchHooks(es_loop.Hooks):
+    """The controller's population decoded into children and trained, within the budget of
+    child trainings; the spread of the perturbations kept local; depth growth after each step.
+    All of it lives in the checkpoint's extra state."""
+
+    desc = "search"
+
+    def __init__(
+        self,
+        controller: Controller,
+        evaluator: Evaluator,
+        budget: Budget,
+        growth: Growth,
+        locality: LocalityConfig,
+        seed: int,
+    ) -> None:
+        self.controller = controller
+        self.evaluator = evaluator
+        self.budget = budget
+        self.growth = growth
+        self.locality = locality
+        self.total = budget.child_trainings
+        self.extra_state: dict = {}
+        self.tally = Tally()
+        # Of the iteration in progress: its centre's evaluation and child, the child trainings
+        # used before it, and per member how many decisions its perturbation changed.
+        self.center: Evaluation | None = None
+        self.center_spec: ArchSpec | None = None
+        self.used = 0
+        self.changed: list[int] = []
+
+    def restore(self, state: ESState) -> None:
+        self.extra_state = dict(state.extra) or {
+            "depth": self.growth.start_depth,
+            "history": [],
+            "depth_best": [],
+            "growing": True,
+            # The multiplier of the optimizer's perturbation size c_k (see LocalityConfig).
+            "spread": 1.0,
+            "tally": None,
+        }
+        self.tally = Tally.from_json(self.extra_state["tally"])
+
+    def extra(self) -> dict:
+        return {**self.extra_state, "tally": self.tally.to_json()}
+
+    def shape(self, population: Population) -> Population:
         # tell() estimates with population.c, so the estimate stays that of the perturbations
         # actually made.
-        population = dataclasses.replace(population, c=population.c * extra["spread"])
+        return dataclasses.replace(population, c=population.c * self.extra_state["spread"])
+
+    def evaluate(self, state: ESState, population: Population) -> Evaluated | None:
+        """The centre's child and each member's, trained (or found in the cache); None when
+        the budget runs out inside the population, which is then not told."""
+        controller, tally, depth = self.controller, self.tally, self.extra_state["depth"]
+        self.used = len(tally.trainings)
         sampled = controller.cfg.decoding is Decoding.sample
-        center_spec, center_made = controller.decode_decisions(
+        self.center_spec, center_made = controller.decode_decisions(
             state.theta, depth, seed=state.iteration
         )
-        center = evaluator(center_spec)
-        tally.record(center_spec, center, state.iteration)
-        evaluations: list[Evaluation] = [center]
-        # Per member, how many decisions its perturbation changed.
-        changed: list[int] = []
+        self.center = self.evaluator(self.center_spec)
+        tally.record(self.center_spec, self.center, state.iteration)
+        evaluations: list[Evaluation] = []
+        self.changed = []
         # A member's perturbation changed its child if the centre decodes another child with
         # the member's seed (greedy: the centre's child, whatever the seed).
         unperturbed = {state.iteration: center_made}
         for j in range(len(population)):
-            if len(tally.trainings) >= budget.child_trainings:
-                break
+            if len(tally.trainings) >= self.budget.child_trainings:
+                tally.decide(
+                    f"stop in iteration {state.iteration}: {len(tally.trainings)} child "
+                    f"trainings reach the budget of {self.budget.child_trainings}"
+                )
+                return None
             seed_j = int(population.seeds[j]) if sampled else state.iteration
             spec, made = controller.decode_decisions(population.candidate(j), depth, seed=seed_j)
             if seed_j not in unperturbed:
                 unperturbed[seed_j] = controller.decode_decisions(state.theta, depth, seed_j)[1]
-            changed.append(grammar.changed_decisions(unperturbed[seed_j], made))
-            evaluation = evaluator(spec)
+            self.changed.append(grammar.changed_decisions(unperturbed[seed_j], made))
+            evaluation = self.evaluator(spec)
             tally.record(spec, evaluation, state.iteration)
             evaluations.append(evaluation)
-        values = [e.reward for e in evaluations[1:]]
-        if len(values) < len(population):
-            # The budget ran out inside the iteration: its partial population is not told.
-            extra.update(done=True)
-            tally.decide(
-                f"stop in iteration {state.iteration}: {len(tally.trainings)} child trainings "
-                f"reach the budget of {budget.child_trainings}"
-            )
-            extra["tally"] = tally.to_json()
-            checkpointer.save(state.replace(extra=extra))
-            break
-        state, info = optimizer.tell(state, population, np.asarray(values))
+        return Evaluated(np.array([e.reward for e in evaluations]), evaluations)
+
+    def after_step(self, state, info, evaluated, previous) -> bool:
+        extra, tally, center, changed = self.extra_state, self.tally, self.center, self.changed
+        members = len(evaluated.values)
+        depth = extra["depth"]
         moved = sum(n > 0 for n in changed)
-        widen = moved < locality.target * len(population)
-        extra["spread"] *= locality.factor if widen else 1.0 / locality.factor
-        trained = [e.reward for e in evaluations if e.status == "trained"]
+        widen = moved < self.locality.target * members
+        extra["spread"] *= self.locality.factor if widen else 1.0 / self.locality.factor
+        trained = [e.reward for e in [center, *evaluated.payload] if e.status == "trained"]
         history = [*extra["history"], max(trained) if trained else None]
         log_metrics(
             {
@@ -162,33 +204,39 @@ def es_search(
             info.iteration,
             depth,
             center,
-            changed_fraction=moved / len(population),
+            changed_fraction=moved / members,
             changed_decisions=float(np.mean(changed)),
-            one_or_two_changed=sum(1 <= n <= 2 for n in changed) / len(population),
+            one_or_two_changed=sum(1 <= n <= 2 for n in changed) / members,
         )
-        _set_arch_tag(center_spec)
+        _set_arch_tag(self.center_spec)
         extra.update(history=history)
-        if len(tally.trainings) >= budget.child_trainings:
-            extra.update(done=True)
+        if len(tally.trainings) >= self.budget.child_trainings:
             tally.decide(
                 f"stop at iteration {state.iteration}: {len(tally.trainings)} child "
-                f"trainings reach the budget of {budget.child_trainings}"
+                f"trainings reach the budget of {self.budget.child_trainings}"
             )
-        elif state.iteration >= budget.max_iterations:
-            extra.update(done=True)
-            tally.decide(f"stop: {budget.max_iterations} iterations done")
-        elif extra["growing"] and _converged(history, growth):
-            _grow(extra, tally, growth, state.iteration)
-        extra["tally"] = tally.to_json()
-        state = state.replace(extra=extra)
+            return True
+        if state.iteration >= self.budget.max_iterations:
+            tally.decide(f"stop: {self.budget.max_iterations} iterations done")
+            return True
+        if extra["growing"] and _converged(history, self.growth):
+            _grow(extra, tally, self.growth, state.iteration)
+        return False
+
+    def save_now(self, state: ESState) -> bool:
         # As random search's (see _child_per_step): after an iteration that used a new child,
         # and at the end; a resumed search redoes the iterations since, deciding the same.
-        if len(tally.trainings) > used or extra["done"]:
-            checkpointer.save(state)
-        progress.update(
-            len(tally.trainings), reward=center.reward, best=tally.best_reward, depth=depth
-        )
-    return tally
+        return len(self.tally.trainings) > self.used
+
+    def position(self, state: ESState) -> int:
+        return len(self.tally.trainings)
+
+    def progress_fields(self, state, info) -> dict:
+        return {
+            "reward": self.center.reward,
+            "best": self.tally.best_reward,
+            "depth": self.extra_state["depth"],
+        }
 
 
 def _grow(extra: dict, tally: Tally, growth: Growth, iteration: int) -> None:
