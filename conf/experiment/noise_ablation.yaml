@@ -27,7 +27,7 @@ tracking:
 hydra:
   callbacks:
     noise_ablation_figure:
-      _target_: gfpas.search.ablation_figure.NoiseAblationFigure
+      _target_: gfpas.report.ablation_callback.NoiseAblationFigure
   sweeper:
     params:
       optimizer: laplace,gaussian

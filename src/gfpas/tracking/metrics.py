@@ -4,11 +4,13 @@ from this table: `python -m gfpas.tracking.metrics > docs/metrics.md`)."""
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import mlflow
 
-from gfpas.es.engine import StepInfo
-from gfpas.es.state import ESState
+if TYPE_CHECKING:  # names only: tracking runs none of the engine's code
+    from gfpas.es.engine import StepInfo
+    from gfpas.es.state import ESState
 
 METRICS: dict[str, str] = {
     # The gradient-free engine, per iteration (step = iteration index, from 0).
