@@ -135,6 +135,14 @@ class ModelConfig:
         return ArchSpec(conv=list(self.conv), fc=list(self.fc), outputs=self.outputs)
 
 
+def model_spec(model: DictConfig) -> ArchSpec:
+    """The network a composed `model` config describes: the one way from config to ArchSpec
+    (through ModelConfig, so its checks run)."""
+    if OmegaConf.get_type(model) is not ModelConfig:
+        model = OmegaConf.merge(OmegaConf.structured(ModelConfig), model)
+    return OmegaConf.to_object(model).spec()
+
+
 MAX_SEED = 2**32 - 1
 
 

@@ -35,10 +35,10 @@ from gfpas.driving.scenes import stalled_car_frame
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.identity import identity
-from gfpas.models.arch import ArchSpec
 from gfpas.models.cloning import BehaviouralCloning, load_policy_checkpoint, save_policy
 from gfpas.models.closed_loop import drive_policy
 from gfpas.models.data import DemoDataModule
+from gfpas.schema import model_spec
 from gfpas.tasks import bc
 from gfpas.tasks.collect import ensure_dataset
 from gfpas.tasks.configs import REWARD_DOMAINS, Init, Rollout
@@ -70,7 +70,7 @@ def initial_policy(cfg: DictConfig) -> BehaviouralCloning:
         checkpoint = bc.ensure_trained(bc.as_bc_config(cfg))
         return load_policy_checkpoint(checkpoint, bc.retrain_remedy(checkpoint.parent))
     torch.manual_seed(cfg.seed)
-    spec = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
+    spec = model_spec(cfg.model)
     return BehaviouralCloning(spec.to_dict(), RANDOM_INIT_MEAN, RANDOM_INIT_STD)
 
 

@@ -18,7 +18,6 @@ from omegaconf import DictConfig, OmegaConf
 
 from gfpas.driving.dataset import episode_seed
 from gfpas.identity import identity
-from gfpas.models.arch import ArchSpec
 from gfpas.models.balance import BalanceConfig
 from gfpas.models.builder import parameter_count
 from gfpas.models.cloning import (
@@ -32,6 +31,7 @@ from gfpas.models.closed_loop import drive_policy, network_policy
 from gfpas.models.dagger import relabelled_shard
 from gfpas.models.data import DemoDataModule, channel_statistics
 from gfpas.progress import ProgressLine
+from gfpas.schema import model_spec
 from gfpas.stages import stage_lock
 from gfpas.tasks.collect import ensure_dataset
 from gfpas.tracking.logged import DEMO_SPLITS, log_demonstrations, log_policy, version_tags
@@ -138,7 +138,7 @@ def _trainer(
 
 def run(cfg: DictConfig) -> dict[str, Any]:
     task = cfg.task
-    spec = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
+    spec = model_spec(cfg.model)
     params = parameter_count(spec)
     root = ensure_dataset(task.data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
     state_dir = state_dir_of(cfg)

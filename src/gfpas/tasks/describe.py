@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import describe
+from gfpas.schema import model_spec
 
 
 def run(cfg: DictConfig) -> str:
-    spec = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
+    spec = model_spec(cfg.model)
     text = f"model={cfg.model.name}  {spec.canonical()}\n{describe(spec)}"
     print(text)
     return text

@@ -28,9 +28,9 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from PIL import Image
 
-from gfpas.models.arch import ArchSpec
 from gfpas.models.cloning import BehaviouralCloning, load_policy_checkpoint
 from gfpas.models.closed_loop import drive_policy
+from gfpas.schema import model_spec
 from gfpas.tasks import bc
 from gfpas.tracking.logged import MODEL_URI_SCHEMES, is_model_uri, load_policy
 from gfpas.tracking.metrics import log_metrics
@@ -98,7 +98,7 @@ def output_dir(cfg: DictConfig) -> Path:
 def run(cfg: DictConfig) -> dict[str, Any]:
     task = cfg.task
     model, policy, source = load_evaluated_policy(cfg)
-    configured = ArchSpec.from_dict(OmegaConf.to_container(cfg.model, resolve=True))
+    configured = model_spec(cfg.model)
     if model.spec.to_dict() != configured.to_dict():
         log.warning(
             "the policy's architecture is not model=%s's: the gfpas.model tag names the "
