@@ -92,7 +92,7 @@ def default_dataset() -> Path:
     from hydra import compose, initialize_config_dir
 
     import gfpas.app
-    from gfpas.tasks.collect import ensure_dataset
+    from gfpas.demonstrations import ensure_dataset
 
     overrides = ["task=collect", "preset=smoke", "task.train_episodes=8", "task.episode_s=20"]
     with initialize_config_dir(config_dir=str(gfpas.app.CONF_DIR), version_base="1.3"):

@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
+from gfpas import trained
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, has_converged
 from gfpas.adapt.loop import AdaptPlan, adapt, episode_jobs
 from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
 from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
+from gfpas.demonstrations import ensure_dataset
 from gfpas.driving.actions import LABELS
 from gfpas.driving.domains import DomainConfig
 from gfpas.driving.env import as_domain
@@ -24,8 +26,7 @@ from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.models.cloning import BehaviouralCloning
 from gfpas.models.closed_loop import drive_policy
 from gfpas.models.data import DemoDataModule
-from gfpas.tasks import bc, run_task
-from gfpas.tasks.collect import ensure_dataset
+from gfpas.tasks import run_task
 
 ADAPT = [
     "task=adapt",
@@ -230,9 +231,9 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
     metrics = run.data.metrics
     assert run.data.tags["gfpas.init"] == "demo" and run.data.tags["gfpas.reward_on"] == "T"
     # The behavioural cloning it started from is the one task=bc makes for the same config.
-    bc_dir = bc.state_dir_of(bc.as_bc_config(make_cfg(*ADAPT)))
-    assert bc_dir == bc.state_dir_of(make_cfg("task=bc", "preset=smoke", "model=tiny"))
-    assert (bc_dir / bc.RESULT_FILE).exists()
+    bc_dir = trained.state_dir_of(trained.as_bc_config(make_cfg(*ADAPT)))
+    assert bc_dir == trained.state_dir_of(make_cfg("task=bc", "preset=smoke", "model=tiny"))
+    assert (bc_dir / trained.RESULT_FILE).exists()
     life = result["lifetime"]
     assert metrics["adapt/total_episodes"] == life["counters"]["episodes"] == ADAPT_EPISODES
     centre = store.get_metric_history(run.info.run_id, "adapt/centre_reward_pct")
@@ -269,9 +270,9 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
         driven = drive_policy(policy, target, cfg.task.target_test_episodes, cfg.seed).metrics
         assert metrics[f"adapt/{when}_target_reward_pct"] == pytest.approx(driven["reward_pct"])
     # Table 4's BC column is Table 2's test loss of the same checkpoint, on the same split.
-    trained = json.loads((bc_dir / bc.RESULT_FILE).read_text())
+    result = json.loads((bc_dir / trained.RESULT_FILE).read_text())
     assert metrics["adapt/initial_test_total_mse"] == pytest.approx(
-        trained["bc/test_total_mse"], rel=1e-5
+        result["bc/test_total_mse"], rel=1e-5
     )
     assert metrics["adapt/final_test_total_mse"] != metrics["adapt/initial_test_total_mse"]
 

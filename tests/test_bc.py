@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import torch
 
+from gfpas import trained
 from gfpas.models.cloning import r1
 from gfpas.tasks import run_task
 
@@ -133,14 +134,13 @@ def test_relabelled_frames_carry_the_experts_action_for_the_policys_states(tmp_p
 
 def test_a_dagger_round_trains_on_the_demonstrations_plus_the_relabelled_frames(make_cfg, store):
     from gfpas import schema
+    from gfpas.demonstrations import dataset_dir
     from gfpas.driving.dataset import DemoSplit, read_shard_record
-    from gfpas.tasks import bc
-    from gfpas.tasks.collect import dataset_dir
 
     dagger = ["task.dagger.rounds=1", "task.dagger.episodes=1", "task.dagger.epochs=1"]
     cfg = make_cfg(*TINY, "task.epochs=2", *dagger)
     result = run_task(cfg)
-    shard = bc.state_dir_of(cfg) / "dagger" / "round-01"
+    shard = trained.state_dir_of(cfg) / "dagger" / "round-01"
     record = read_shard_record(shard)
     assert record is not None and record["frames"] > 0
     # 2 epochs on the demonstrations, then 1 more on demonstrations + relabelled frames.
@@ -150,18 +150,17 @@ def test_a_dagger_round_trains_on_the_demonstrations_plus_the_relabelled_frames(
     joined = DemoSplit(root, "train", (shard,))
     assert len(joined) == len(DemoSplit(root, "train")) + record["frames"]
     # DAgger is part of the training's identity: its checkpoints are not a plain BC's.
-    assert bc.state_dir_of(cfg) != bc.state_dir_of(make_cfg(*TINY, "task.epochs=2"))
+    assert trained.state_dir_of(cfg) != trained.state_dir_of(make_cfg(*TINY, "task.epochs=2"))
     with pytest.raises(ValueError, match=r"task\.dagger\.episodes=0"):
         schema.validate(make_cfg(*TINY, "task.dagger.rounds=1", "task.dagger.episodes=0"))
 
 
 def test_a_cosine_schedule_decays_the_rate_to_zero_over_all_epochs_and_resumes(make_cfg, store):
     from gfpas.models.cloning import load_policy_checkpoint
-    from gfpas.tasks import bc
 
     cfg = make_cfg(*TINY, "task.epochs=2", "task.lr_schedule=cosine", "task.balance.share=0.3")
     result = run_task(cfg)
-    checkpoint = torch.load(bc.state_dir_of(cfg) / "last.ckpt", weights_only=True)
+    checkpoint = torch.load(trained.state_dir_of(cfg) / "last.ckpt", weights_only=True)
     (schedule,) = checkpoint["lr_schedulers"]
     assert schedule["T_max"] == 2 and schedule["last_epoch"] == 2
     # After the last epoch's step the rate is cos(pi)'s: zero.
@@ -171,4 +170,4 @@ def test_a_cosine_schedule_decays_the_rate_to_zero_over_all_epochs_and_resumes(m
     constant = make_cfg(
         *TINY, "task.epochs=2", "task.lr_schedule=constant", "task.balance.share=0.3"
     )
-    assert bc.state_dir_of(cfg) != bc.state_dir_of(constant)
+    assert trained.state_dir_of(cfg) != trained.state_dir_of(constant)

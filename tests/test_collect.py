@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gfpas.demonstrations import dataset_dir
 from gfpas.driving.conditions import CONDITIONS, SOURCE_CONDITIONS, TARGET_CONDITIONS
 from gfpas.driving.dataset import CorruptShardError, DemoSplit
 from gfpas.tasks import run_task
-from gfpas.tasks.collect import dataset_dir
 
 SMALL = ["task=collect", "preset=smoke", "task.grid_samples=1"]
 
@@ -128,9 +128,9 @@ def test_a_corrupt_shard_is_named(make_cfg):
 
 
 def test_noise_injected_collection_records_the_experts_clean_action(make_cfg, tmp_path):
+    from gfpas.demonstrations import collect_shard, plan_shards
     from gfpas.driving.env import DriveEnv, as_domain
     from gfpas.driving.noise_injection import ActionNoiseConfig, NoisyExpert
-    from gfpas.tasks.collect import collect_shard, plan_shards
 
     cfg = make_cfg(*SMALL)
     job = next(j for j in plan_shards(cfg.task, cfg.seed) if j["split"] == "train")

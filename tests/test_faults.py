@@ -26,9 +26,10 @@ import pytest
 import torch
 from mlflow.tracking import MlflowClient
 
-from gfpas import checksums
+from gfpas import checksums, trained
 from gfpas.atomic import atomic_file, atomic_write_bytes
 from gfpas.checksums import read_checked, write_checked
+from gfpas.demonstrations import dataset_dir
 from gfpas.driving import dataset
 from gfpas.driving.conditions import CONDITIONS
 from gfpas.driving.dataset import (
@@ -45,9 +46,8 @@ from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
 from gfpas.models.data import channel_statistics
 from gfpas.schema import CONF_DIR, validate
 from gfpas.search.children import ChildRecord, ChildTrainer, ChildTrainingConfig
-from gfpas.tasks import bc, es_bench, run_task
+from gfpas.tasks import es_bench, run_task
 from gfpas.tasks.adapt import initial_policy
-from gfpas.tasks.collect import dataset_dir
 from gfpas.tasks.evaluate import load_evaluated_policy
 from gfpas.tracking.run import RUN_FILE
 
@@ -588,7 +588,7 @@ def test_a_damaged_bc_checkpoint_is_refused_by_every_task_loading_it(make_cfg):
               "task.bc.batch_size=8", "task.bc.eval_episodes=0"]  # fmt: skip
     adapt_cfg, evaluate_cfg = make_cfg("task=adapt", *nested), make_cfg("task=evaluate", *nested)
     for later in (adapt_cfg, evaluate_cfg):
-        assert bc.state_dir_of(bc.as_bc_config(later)) == last.parent
+        assert trained.state_dir_of(trained.as_bc_config(later)) == last.parent
     with pytest.raises(RuntimeError, match=refused):
         initial_policy(adapt_cfg)
     with pytest.raises(RuntimeError, match=refused):

@@ -12,6 +12,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 import gfpas.app
+from gfpas.demonstrations import ensure_dataset
 from gfpas.es.config import FitnessShaping, OptimizerConfig
 from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.es.estimators import shape_fitness
@@ -27,7 +28,6 @@ from gfpas.search.reward import RewardConfig, reward
 from gfpas.search.surrogate import SurrogateEvaluator
 from gfpas.search.tally import Tally
 from gfpas.tasks import run_task
-from gfpas.tasks.collect import ensure_dataset
 from gfpas.tasks.search import run_strategy
 
 SEARCH = ["task=search", "preset=smoke", "search_space=tiny", "optimizer.population=2"]

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from gfpas import trained
 from gfpas.adapt.lifetime import Lifetime, averaged_reward
 from gfpas.adapt.loop import AdaptPlan, adapt
 from gfpas.adapt.policy import Parameterisation, PolicyFamily
@@ -29,6 +30,7 @@ from gfpas.adapt.rollouts import (
     lockstep,
     one_at_a_time,
 )
+from gfpas.demonstrations import ensure_dataset
 from gfpas.driving.actions import LABELS
 from gfpas.driving.env import as_domain
 from gfpas.driving.scenes import stalled_car_frame
@@ -39,8 +41,6 @@ from gfpas.models.cloning import BehaviouralCloning, load_policy_checkpoint, sav
 from gfpas.models.closed_loop import drive_policy
 from gfpas.models.data import DemoDataModule
 from gfpas.schema import model_spec
-from gfpas.tasks import bc
-from gfpas.tasks.collect import ensure_dataset
 from gfpas.tasks.configs import REWARD_DOMAINS, Init, Rollout
 from gfpas.tracking.logged import log_demonstrations, log_policy, version_tags
 from gfpas.tracking.metrics import log_metrics
@@ -67,8 +67,8 @@ def registered_policy_name(cfg: DictConfig) -> str:
 
 def initial_policy(cfg: DictConfig) -> BehaviouralCloning:
     if cfg.task.init is Init.demo:
-        checkpoint = bc.ensure_trained(bc.as_bc_config(cfg))
-        return load_policy_checkpoint(checkpoint, bc.retrain_remedy(checkpoint.parent))
+        checkpoint = trained.ensure_trained(trained.as_bc_config(cfg))
+        return load_policy_checkpoint(checkpoint, trained.retrain_remedy(checkpoint.parent))
     torch.manual_seed(cfg.seed)
     spec = model_spec(cfg.model)
     return BehaviouralCloning(spec.to_dict(), RANDOM_INIT_MEAN, RANDOM_INIT_STD)

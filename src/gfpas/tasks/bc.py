@@ -16,8 +16,8 @@ import lightning as L
 from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
+from gfpas.demonstrations import ensure_dataset
 from gfpas.driving.dataset import episode_seed
-from gfpas.identity import identity
 from gfpas.models.balance import BalanceConfig
 from gfpas.models.builder import parameter_count
 from gfpas.models.cloning import (
@@ -32,11 +32,10 @@ from gfpas.models.dagger import relabelled_shard
 from gfpas.models.data import DemoDataModule, channel_statistics
 from gfpas.progress import ProgressLine
 from gfpas.schema import model_spec
-from gfpas.stages import stage_lock
-from gfpas.tasks.collect import ensure_dataset
 from gfpas.tracking.logged import DEMO_SPLITS, log_demonstrations, log_policy, version_tags
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
+from gfpas.trained import RESULT_FILE, retrain_remedy, state_dir_of
 
 log = logging.getLogger(__name__)
 
@@ -67,46 +66,6 @@ def drive(model: BehaviouralCloning, domain: dict, episodes: int, seed: int) -> 
     metrics = drive_policy(model, domain, episodes, seed).metrics
     keys = ("episodes", "crash_free_pct", "crashes", "crashes_per_km", "lane_violations_per_km")
     return {f"bc/eval_{k}": metrics[k] for k in (*keys, "km", "reward_pct")}
-
-
-# Written when a training has finished: what `ensure_trained` looks for.
-RESULT_FILE = "result.json"
-
-
-def state_dir_of(cfg: DictConfig) -> Path:
-    """Checkpoints of the behavioural cloning `cfg` (a task=bc config) describes."""
-    return Path(cfg.paths.state_dir) / "bc" / identity(cfg, ("model", "task", "seed"))
-
-
-def retrain_remedy(state_dir: Path) -> str:
-    """What to do about a damaged checkpoint of the training in `state_dir`."""
-    return f"delete {state_dir} and this behavioural cloning is trained again from the start"
-
-
-def as_bc_config(cfg: DictConfig) -> DictConfig:
-    """The task=bc config of a later stage's `task.bc` (same model, seed, paths, tracking)."""
-    container = OmegaConf.to_container(cfg, resolve=True)
-    container["task"] = container["task"]["bc"]
-    container["tracking"]["experiment"] = "bc"
-    return OmegaConf.create(container)
-
-
-def ensure_trained(cfg: DictConfig) -> Path:
-    """The final checkpoint of the behavioural cloning `cfg` describes, trained (or its killed
-    training resumed) first if it has not finished."""
-    state_dir = state_dir_of(cfg)
-    # Sweep jobs (evaluate in both domains, adapt's settings) often need the same training:
-    # the first trains it, the others wait here rather than be refused by its run's lock.
-    with stage_lock(state_dir):
-        if not (state_dir / RESULT_FILE).exists():
-            log.info(
-                "no finished behavioural cloning of model=%s for this config in %s: running "
-                "task=bc first",
-                cfg.model.name,
-                state_dir,
-            )
-            run(cfg)
-    return state_dir / "last.ckpt"
 
 
 def _trainer(

@@ -28,10 +28,10 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from PIL import Image
 
+from gfpas import trained
 from gfpas.models.cloning import BehaviouralCloning, load_policy_checkpoint
 from gfpas.models.closed_loop import drive_policy
 from gfpas.schema import model_spec
-from gfpas.tasks import bc
 from gfpas.tracking.logged import MODEL_URI_SCHEMES, is_model_uri, load_policy
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run, tracking_uri
@@ -55,7 +55,7 @@ def resolve_checkpoint(cfg: DictConfig) -> Path:
     first if missing)."""
     given = cfg.task.policy
     if given is None:
-        return bc.ensure_trained(bc.as_bc_config(cfg))
+        return trained.ensure_trained(trained.as_bc_config(cfg))
     path = Path(given).expanduser()
     candidates = [path] if path.is_absolute() else [path, Path(cfg.paths.root_dir) / path]
     for candidate in candidates:
@@ -76,7 +76,7 @@ def load_evaluated_policy(cfg: DictConfig) -> tuple[BehaviouralCloning, str, str
         return load_policy(given), given, "mlflow"
     checkpoint = resolve_checkpoint(cfg)
     if given is None:
-        remedy = bc.retrain_remedy(checkpoint.parent)
+        remedy = trained.retrain_remedy(checkpoint.parent)
     else:
         remedy = (
             f"make task.policy={given!r} again with the task that wrote it, or copy it with "

@@ -18,6 +18,7 @@ from typing import Any
 import mlflow
 from omegaconf import DictConfig, OmegaConf
 
+from gfpas.demonstrations import ensure_dataset
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.config import OptimizerConfig
 from gfpas.es.engine import GradientFreeOptimizer
@@ -32,7 +33,6 @@ from gfpas.search.evaluate import ChildEvaluator, Evaluator
 from gfpas.search.loop import Budget, Growth, es_search, evolution_search, random_search
 from gfpas.search.reward import RewardConfig
 from gfpas.search.tally import Tally
-from gfpas.tasks.collect import ensure_dataset
 from gfpas.tasks.configs import Strategy
 from gfpas.tracking.logged import log_demonstrations
 from gfpas.tracking.metrics import log_metrics
