@@ -6,7 +6,6 @@ collection in MLflow."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import time
@@ -33,6 +32,7 @@ from gfpas.driving.frame import frame_format
 from gfpas.driving.noise_injection import ActionNoiseConfig, NoisyExpert
 from gfpas.driving.rollout import expert_policy, run_episode
 from gfpas.driving.safety import SafetyCounters
+from gfpas.identity import digest
 from gfpas.progress import ProgressLine
 from gfpas.stages import can_spawn_workers, stage_lock
 from gfpas.workers import worker_pool
@@ -110,9 +110,7 @@ def collect_shard(job: dict[str, Any]) -> dict[str, Any]:
 
 def dataset_dir(task: DictConfig, seed: int, data_dir: str | Path) -> Path:
     """Where the dataset that `task` (a collect config) describes lives: keyed by its identity."""
-    identity = json.dumps(dataset_identity(task, seed), sort_keys=True)
-    digest = hashlib.sha256(identity.encode()).hexdigest()[:12]
-    return Path(data_dir) / "demos" / digest
+    return Path(data_dir) / "demos" / digest(dataset_identity(task, seed))
 
 
 def build_dataset(

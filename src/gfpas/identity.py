@@ -7,15 +7,23 @@ same checkpoints, and a camera that draws differently names others.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Iterable
+from typing import Any
 
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from gfpas.driving.frame import frame_format
-from gfpas.tracking.params import digest, resolved_container
+
+
+def digest(tree: Any) -> str:
+    """A stable 12-hex digest of a JSON-able tree: the one recipe for every name a result is
+    stored under (state directories, datasets, the child cache, the reuse test)."""
+    return hashlib.sha256(json.dumps(tree, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
 def identity(cfg: DictConfig, keys: Iterable[str]) -> str:
     """The digest of `cfg`'s resolved `keys` and the frame's format."""
-    tree = resolved_container(cfg)
+    tree = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
     return digest({**{key: tree[key] for key in keys}, "frame_format": frame_format()})

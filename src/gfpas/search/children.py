@@ -21,12 +21,12 @@ from typing import Any
 import lightning as L
 
 from gfpas.atomic import atomic_write_text
+from gfpas.identity import digest
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import parameter_count
 from gfpas.models.cloning import BehaviouralCloning, LossHistory, r1
 from gfpas.models.data import DemoDataModule
 from gfpas.search.config import ChildTrainingConfig
-from gfpas.tracking.params import digest
 
 log = logging.getLogger(__name__)
 

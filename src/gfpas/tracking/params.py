@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import hashlib
-import json
 from collections.abc import Iterable
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas.driving.frame import frame_format
+from gfpas.identity import digest
 
 # MLflow 3 refuses params longer than this; the full value stays in the config artifact.
 MAX_PARAM_LENGTH = 6000
@@ -42,11 +41,6 @@ def flatten(tree: Any, prefix: str = "") -> dict[str, str]:
 
 def resolved_container(cfg: DictConfig) -> dict[str, Any]:
     return OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
-
-
-def digest(tree: Any) -> str:
-    """A stable 12-hex digest of a JSON-able tree."""
-    return hashlib.sha256(json.dumps(tree, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
 def config_hash(cfg: DictConfig, exclude: Iterable[str] = NON_IDENTITY_KEYS) -> str:
