@@ -9,6 +9,7 @@ rewards. Prints episodes/s and the speed-ups side by side.
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 
 import numpy as np
@@ -16,10 +17,12 @@ import torch
 import yaml
 
 from gfpas.adapt.loop import episode_jobs
-from gfpas.adapt.policy import PolicyFamily
-from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
+from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
+from gfpas.adapt.rollouts import DrivingEvaluator, EnvPool, lockstep, one_at_a_time
 from gfpas.app import CONF_DIR
 from gfpas.driving.env import as_domain
+from gfpas.es.backends import ProcessBackend, candidates
+from gfpas.es.engine import Population
 from gfpas.models.arch import ArchSpec
 from gfpas.models.cloning import BehaviouralCloning
 
@@ -49,24 +52,34 @@ def main() -> None:
         head.bias.copy_(torch.tensor([0.0, 0.3, 0.0]))
     family = PolicyFamily(model)
     rng = np.random.default_rng(0)
-    weights = family.flat()[None] + rng.laplace(
-        0, args.scale, (args.population, family.dim)
-    ).astype(np.float32)
+    # The members: the policy ± Laplace(0, scale) directions, as a population of the engine,
+    # so the process workers form them from shared memory as task=adapt's do.
+    parameterisation = Parameterisation.of(family, Perturbation.absolute)
+    directions = rng.laplace(0, args.scale, (args.population // 2, family.dim)).astype(np.float32)
+    population = Population(
+        np.zeros(family.dim, np.float32), directions, 1.0, np.zeros(args.population)
+    )
+    members = range(args.population)
+    weights = parameterisation.weights(candidates(population.center, population, members))
     target = yaml.safe_load((CONF_DIR / "domain" / "target.yaml").read_text())
     target.pop("defaults")
     domains = {"target": as_domain({**target, "episode_s": args.episode_s, "roads": args.roads})}
     jobs = [episode_jobs(int(s), ("target",), 1) for s in rng.integers(0, 2**31, args.population)]
     envs = EnvPool(domains)
-    pool = ProcessRollouts(family, domains, args.workers)
+    pool = ProcessBackend(
+        args.workers, functools.partial(DrivingEvaluator, family, parameterisation, domains)
+    )
     modes = {
         "one at a time": lambda: one_at_a_time(family, weights, jobs, envs),
         "lockstep": lambda: lockstep(family, weights, jobs, envs),
-        f"lockstep x{args.workers} processes": lambda: pool(weights, jobs),
+        f"lockstep x{args.workers} processes": lambda: pool.evaluate_chunks(
+            population.center, population, jobs
+        ),
     }
     best = dict.fromkeys(modes, float("inf"))
     rewards = {}
     try:
-        pool(weights, jobs)  # start the workers before timing
+        modes[f"lockstep x{args.workers} processes"]()  # start the workers before timing
         for _ in range(args.rounds):
             for name, drive in modes.items():
                 started = time.perf_counter()

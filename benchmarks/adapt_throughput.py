@@ -10,6 +10,7 @@ drives the same episodes, and the bench checks they earn the same centre rewards
 from __future__ import annotations
 
 import argparse
+import functools
 import tempfile
 import time
 
@@ -20,9 +21,10 @@ import yaml
 from gfpas.adapt.lifetime import ConvergenceConfig
 from gfpas.adapt.loop import AdaptPlan, adapt
 from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
-from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
+from gfpas.adapt.rollouts import DrivingEvaluator
 from gfpas.app import CONF_DIR
 from gfpas.driving.env import as_domain
+from gfpas.es.backends import ProcessBackend, SerialBackend
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.config import OptimizerConfig
 from gfpas.es.engine import GradientFreeOptimizer
@@ -61,25 +63,31 @@ def main() -> None:
     plan = AdaptPlan(
         ("target",), 1, args.centre_episodes, args.iterations, ConvergenceConfig(), False
     )
-    envs = EnvPool(domains)
-    pool = ProcessRollouts(family, domains, args.workers)
+
+    def setup(together: bool) -> functools.partial:
+        return functools.partial(DrivingEvaluator, family, parameterisation, domains, together)
+
+    # The three ways task=adapt can drive (task.rollout, evaluation.backend), each backend
+    # started (its workers spawned) before the timing.
     modes = {
-        "one at a time": lambda w, j: one_at_a_time(family, w, j, envs),
-        "lockstep": lambda w, j: lockstep(family, w, j, envs),
-        f"lockstep x{args.workers} processes": pool,
+        "one at a time": SerialBackend(setup(False)),
+        "lockstep": SerialBackend(setup(True)),
+        f"lockstep x{args.workers} processes": ProcessBackend(args.workers, setup(True)),
     }
     best = dict.fromkeys(modes, float("inf"))
     results = {}
     try:
-        pool(parameterisation.origin[None], [[]])  # start the workers before timing
+        modes[f"lockstep x{args.workers} processes"].evaluate_chunks(
+            np.zeros(family.dim, np.float32), None, [[]] * args.workers
+        )
         for _ in range(args.rounds):
-            for name, rollouts in modes.items():
+            for name, backend in modes.items():
                 with tempfile.TemporaryDirectory() as state_dir:
                     started = time.perf_counter()
                     _, lifetime = adapt(
                         GradientFreeOptimizer(optimizer_cfg),
-                        parameterisation,
-                        rollouts,
+                        family.dim,
+                        backend,
                         plan,
                         0,
                         Checkpointer(state_dir),
@@ -88,7 +96,8 @@ def main() -> None:
                     best[name] = min(best[name], time.perf_counter() - started)
                 results[name] = lifetime
     finally:
-        pool.close()
+        for backend in modes.values():
+            backend.close()
     reference = results["one at a time"]
     episodes = reference.counters.episodes
     print(

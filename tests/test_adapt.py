@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 
 import numpy as np
@@ -12,7 +13,7 @@ from gfpas import trained
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, has_converged
 from gfpas.adapt.loop import AdaptPlan, adapt, episode_jobs
 from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
-from gfpas.adapt.rollouts import EnvPool, ProcessRollouts, lockstep, one_at_a_time
+from gfpas.adapt.rollouts import DrivingEvaluator, EnvPool, lockstep, one_at_a_time
 from gfpas.demonstrations import ensure_dataset
 from gfpas.driving.actions import LABELS
 from gfpas.driving.domains import DomainConfig
@@ -20,6 +21,7 @@ from gfpas.driving.env import as_domain
 from gfpas.driving.rollout import Episode
 from gfpas.driving.safety import SafetyCounters
 from gfpas.driving.scenes import stalled_car_frame
+from gfpas.es.backends import candidates, make_backend
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.config import OptimizerConfig
 from gfpas.es.engine import GradientFreeOptimizer
@@ -107,9 +109,10 @@ def test_convergence_is_the_centre_reaching_the_level():
         ConvergenceConfig(window=0)
 
 
-class ScriptedRollouts:
-    """The centre (a call whose members all carry its weights) scores what the script says
-    for the iteration; the perturbed members score 98-99 %, so only the centre can converge."""
+class ScriptedBackend:
+    """The centre (a call with no population: every member is the current iterate) scores
+    what the script says for the iteration; the perturbed members score 98-99 %, so only the
+    centre can converge."""
 
     def __init__(self, centre_rewards):
         self.centre_rewards = list(centre_rewards)
@@ -117,27 +120,21 @@ class ScriptedRollouts:
         self.member_calls = 0
         self.centre_weights = []
 
-    def __call__(self, weights, jobs):
-        if all(np.array_equal(w, weights[0]) for w in weights):  # the centre, once a job
+    def evaluate_chunks(self, center, population, jobs):
+        if population is None:  # the centre, once a job
             reward = self.centre_rewards[min(self.centre_calls, len(self.centre_rewards) - 1)]
             self.centre_calls += 1
-            self.centre_weights.append(weights[0].copy())
+            self.centre_weights.append(np.array(center))
             return [[episode(reward, crashes=int(reward < 50)) for _ in member] for member in jobs]
         self.member_calls += 1  # 99 % and 98 % in turn: + and − of each pair differ
         return [[episode(99.0 - j % 2) for _ in member] for j, member in enumerate(jobs)]
 
 
-def identity_parameterisation(dim: int) -> Parameterisation:
-    return Parameterisation(np.zeros(dim, np.float32), np.ones(dim, np.float32))
-
-
 def test_the_centre_is_driven_every_iteration_and_decides_convergence(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2))
-    rollouts = ScriptedRollouts([20, 40, 97, 99])
+    rollouts = ScriptedBackend([20, 40, 97, 99])
     plan = AdaptPlan(("target",), 1, 2, 10, ConvergenceConfig(tolerance=5), True)
-    state, life = adapt(
-        optimizer, identity_parameterisation(5), rollouts, plan, 0, Checkpointer(tmp_path)
-    )
+    state, life = adapt(optimizer, 5, rollouts, plan, 0, Checkpointer(tmp_path))
     # The members scored 99 % from the start; the centre reached 97 % at iteration 2.
     assert life.centre_rewards == pytest.approx([20, 40, 97])
     assert life.at_convergence["iteration"] == 2 and state.iteration == 2
@@ -149,8 +146,8 @@ def test_the_centre_is_driven_every_iteration_and_decides_convergence(tmp_path):
     assert np.array_equal(rollouts.centre_weights[0], np.zeros(5))
     assert not np.array_equal(rollouts.centre_weights[1], rollouts.centre_weights[0])
     # A finished run resumed does not drive again.
-    again = ScriptedRollouts([99])
-    adapt(optimizer, identity_parameterisation(5), again, plan, 0, Checkpointer(tmp_path))
+    again = ScriptedBackend([99])
+    adapt(optimizer, 5, again, plan, 0, Checkpointer(tmp_path))
     assert again.centre_calls == again.member_calls == 0
 
 
@@ -203,12 +200,41 @@ def test_batched_and_single_rollouts_drive_identically():
             getattr(reference.counters, k) for k in events
         ]
         assert ours.counters.distance_m == pytest.approx(reference.counters.distance_m, rel=1e-5)
-    pool = ProcessRollouts(family, SHORT, workers=2)
-    try:
-        spread = pool(weights, jobs)
-    finally:
-        pool.close()
-    assert [[e.reward for e in m] for m in spread] == [[e.reward for e in m] for m in batched]
+
+
+def driven_here_and_on(backend_of, members: int = 4):
+    """A perturbed population of the tiny policy (and its centre, repeated) driven here by a
+    DrivingEvaluator and on the backend `backend_of(setup)` makes: (here, there) rewards."""
+    family = tiny_family()
+    parameterisation = Parameterisation.of(family, Perturbation.layer_relative)
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=members // 2, scale=0.2))
+    population, _ = optimizer.ask(optimizer.init(np.full(family.dim, 0.1, np.float32), seed=0))
+    jobs = [episode_jobs(s, ("source", "target"), 1) for s in population.seeds]
+    setup = functools.partial(DrivingEvaluator, family, parameterisation, SHORT)
+    here = DrivingEvaluator(family, parameterisation, SHORT)
+    centre_jobs = [[job] for job in jobs[0]]
+    expected = (
+        here(candidates(population.center, population, range(members)), jobs),
+        here(candidates(population.center, None, range(len(centre_jobs))), centre_jobs),
+    )
+    with backend_of(setup) as backend:
+        found = (
+            backend.evaluate_chunks(population.center, population, jobs),
+            backend.evaluate_chunks(population.center, None, centre_jobs),
+        )
+
+    def rewards(result):
+        return [[(e.reward, e.counters.steps) for e in member] for member in result]
+
+    return [rewards(r) for r in expected], [rewards(r) for r in found]
+
+
+@pytest.mark.parametrize("kind", ["serial", "process"])
+def test_a_backend_drives_the_members_and_the_centre_that_the_evaluator_drives_here(kind):
+    """The workers form each member's candidate from shared memory and its weights through
+    the parameterisation, as this process does: the same episodes, member for member."""
+    here, there = driven_here_and_on(lambda setup: make_backend(kind, 2, setup=setup))
+    assert there == here
 
 
 def test_the_policy_family_matches_the_model_it_came_from():

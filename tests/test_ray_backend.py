@@ -59,24 +59,12 @@ def test_actors_split_the_population_and_return_it_in_member_order(cluster):
     assert values.tolist() == expected
 
 
-def test_adaptation_rollouts_on_ray_drive_what_lockstep_drives(cluster):
-    """The rollouts task=adapt runs with evaluation.backend=ray: a population split over the
-    cluster's two actors drives the episodes a single process drives, member for member."""
-    from gfpas.adapt.loop import episode_jobs
-    from gfpas.adapt.rollouts import EnvPool, RayRollouts, lockstep
-    from tests.test_adapt import SHORT, tiny_family
+def test_adaptation_rollouts_on_ray_drive_what_this_process_drives(cluster):
+    """task=adapt's rollouts with evaluation.backend=ray: the population (and the centre) split
+    over the cluster's two actors drives the episodes this process drives, member for member."""
+    from tests.test_adapt import driven_here_and_on
 
-    family = tiny_family()
-    rng = np.random.default_rng(0)
-    weights = family.flat()[None] + rng.laplace(0, 0.07, (3, family.dim)).astype(np.float32)
-    jobs = [episode_jobs(s, ("source", "target"), 1) for s in (1, 1, 2)]
-    here = lockstep(family, weights, jobs, EnvPool(SHORT))
-    pool = RayRollouts(family, SHORT, workers=2, address=cluster.address)
-    try:
-        spread = pool(weights, jobs)
-    finally:
-        pool.close()
-    assert [[e.reward for e in m] for m in spread] == [[e.reward for e in m] for m in here]
-    assert [[e.counters.steps for e in m] for m in spread] == [
-        [e.counters.steps for e in m] for m in here
-    ]
+    here, there = driven_here_and_on(
+        lambda setup: RayBackend(workers=2, address=cluster.address, setup=setup), members=6
+    )
+    assert there == here

@@ -5,16 +5,15 @@ converges or the budget is spent."""
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, averaged_reward, has_converged
-from gfpas.adapt.policy import Parameterisation
 from gfpas.adapt.rollouts import EpisodeJob
-from gfpas.driving.rollout import Episode
 from gfpas.es import loop as es_loop
+from gfpas.es.backends import EvaluationBackend
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.engine import GradientFreeOptimizer, Population
 from gfpas.es.loop import Evaluated
@@ -23,7 +22,6 @@ from gfpas.tracking.metrics import es_step_metrics, log_metrics
 
 log = logging.getLogger(__name__)
 
-Rollouts = Callable[[np.ndarray, list[list[EpisodeJob]]], list[list[Episode]]]
 _DOMAIN_CODES = {"source": 0, "target": 1}
 
 
@@ -62,8 +60,8 @@ class AdaptPlan:
 
 def adapt(
     optimizer: GradientFreeOptimizer,
-    parameterisation: Parameterisation,
-    rollouts: Rollouts,
+    dim: int,
+    backend: EvaluationBackend,
     plan: AdaptPlan,
     seed: int,
     checkpointer: Checkpointer,
@@ -75,24 +73,25 @@ def adapt(
     episodes: its reward % is the adaptation curve and the convergence test. Then the 2K
     perturbed policies drive their episodes and the optimizer steps. Every episode of the
     centre and of every member counts toward the lifetime's crashes and lane violations.
+
+    The optimizer's vector (`dim` numbers, starting at zero) is the policy's offset from its
+    start in the parameterisation's units; `backend`'s chunk evaluator (a DrivingEvaluator)
+    turns a vector into weights and drives the episodes each member is given.
     """
-    hooks = _AdaptHooks(parameterisation, rollouts, plan, seed)
+    hooks = _AdaptHooks(backend, plan, seed)
 
     def drive_members(state: ESState, population: Population) -> Evaluated:
-        weights = parameterisation.weights(
-            np.stack([population.candidate(j) for j in range(len(population))])
-        )
         jobs = [
             episode_jobs(int(s), plan.reward_on, plan.episodes_per_member) for s in population.seeds
         ]
-        episodes = rollouts(weights, jobs)
+        episodes = backend.evaluate_chunks(population.center, population, jobs)
         values = np.array([np.mean([e.reward_pct for e in member]) for member in episodes])
         return Evaluated(values, episodes)
 
     state = es_loop.run(
         optimizer,
         drive_members,
-        np.zeros(parameterisation.origin.size, dtype=np.float32),
+        np.zeros(dim, dtype=np.float32),
         seed,
         hooks,
         iterations=plan.iterations,
@@ -108,11 +107,8 @@ class _AdaptHooks(es_loop.Hooks):
 
     desc = "adapt"
 
-    def __init__(
-        self, parameterisation: Parameterisation, rollouts: Rollouts, plan: AdaptPlan, seed: int
-    ) -> None:
-        self.parameterisation = parameterisation
-        self.rollouts = rollouts
+    def __init__(self, backend: EvaluationBackend, plan: AdaptPlan, seed: int) -> None:
+        self.backend = backend
         self.plan = plan
         self.total = plan.iterations
         self.centre = centre_jobs(seed, plan.reward_on, plan.centre_episodes)
@@ -127,9 +123,7 @@ class _AdaptHooks(es_loop.Hooks):
 
     def stop_before(self, state: ESState) -> bool:
         # One member per centre episode, so they drive in lockstep and split across workers.
-        weights = self.parameterisation.weights(state.theta)
-        centre_weights = np.repeat(weights[None], len(self.centre), 0)
-        driven = self.rollouts(centre_weights, [[job] for job in self.centre])
+        driven = self.backend.evaluate_chunks(state.theta, None, [[job] for job in self.centre])
         episodes = [e for member in driven for e in member]
         self.centre_reward = float(np.mean([e.reward_pct for e in episodes]))
         lifetime = self.lifetime

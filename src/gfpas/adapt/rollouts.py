@@ -1,5 +1,6 @@
-"""Episodes of a population of policies: in lockstep (one batched forward per step), one
-policy at a time (the reference the bench compares against), or split across processes."""
+"""Episodes of a population of policies: in lockstep (one batched forward per step), or one
+policy at a time (the reference the bench compares against); `DrivingEvaluator` runs either
+on any evaluation backend (es.backends), which splits the population over its workers."""
 
 from __future__ import annotations
 
@@ -7,12 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gfpas.adapt.policy import PolicyFamily
+from gfpas.adapt.policy import Parameterisation, PolicyFamily
 from gfpas.driving.domains import DomainConfig
 from gfpas.driving.env import DriveEnv
 from gfpas.driving.rollout import Episode, EpisodeRun
-from gfpas.es.backends import connect_ray, contiguous_chunks, single_threaded_worker
-from gfpas.workers import worker_pool
 
 
 @dataclass(frozen=True)
@@ -83,83 +82,24 @@ def one_at_a_time(
     return results
 
 
-# --- across processes -----------------------------------------------------------------------
-
-_WORKER: dict = {}
-
-
-def _init_worker(family: PolicyFamily, domains: dict[str, DomainConfig]) -> None:
-    single_threaded_worker()
-    _WORKER["family"] = family
-    _WORKER["envs"] = EnvPool(domains)
-
-
-def _lockstep_chunk(weights: np.ndarray, jobs: list[list[EpisodeJob]]) -> list[list[Episode]]:
-    return lockstep(_WORKER["family"], weights, jobs, _WORKER["envs"])
-
-
-class ProcessRollouts:
-    """The population split into `workers` contiguous chunks, each run in lockstep in its own
-    spawned process (kept alive across iterations)."""
-
-    def __init__(self, family: PolicyFamily, domains: dict[str, DomainConfig], workers: int):
-        self.workers = workers
-        self._pool = worker_pool(workers, _init_worker, (family, domains))
-
-    def __call__(self, weights: np.ndarray, jobs: list[list[EpisodeJob]]) -> list[list[Episode]]:
-        futures = [
-            self._pool.submit(_lockstep_chunk, weights[a:b], jobs[a:b])
-            for a, b in contiguous_chunks(len(jobs), self.workers)
-        ]
-        return [episodes for future in futures for episodes in future.result()]
-
-    def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
-
-
-class _RolloutActor:
-    """A Ray actor on one core holding its environments: drives a chunk of the population."""
-
-    def __init__(self, family: PolicyFamily, domains: dict[str, DomainConfig]) -> None:
-        _init_worker(family, domains)
-
-    def drive(
-        self, weights: np.ndarray, first: int, end: int, jobs: list[list[EpisodeJob]]
-    ) -> list[list[Episode]]:
-        """Members first..end-1: their rows of the whole population's weights (read in place
-        from the object store)."""
-        return _lockstep_chunk(weights[first:end], jobs)
-
-
-class RayRollouts:
-    """ProcessRollouts' split on long-lived Ray actors: the population's weights are put once
-    per iteration in the object store, and each actor drives its contiguous chunk."""
+class DrivingEvaluator:
+    """Adaptation's chunk evaluator (see es.backends): member j's candidate made into weights
+    by the parameterisation, then its episodes `args[j]` driven, in lockstep (or one policy at
+    a time, the reference). Built once where the evaluations run; its environments are kept
+    across iterations."""
 
     def __init__(
-        self, family: PolicyFamily, domains: dict[str, DomainConfig], workers: int, address: str
-    ):
-        import ray
+        self,
+        family: PolicyFamily,
+        parameterisation: Parameterisation,
+        domains: dict[str, DomainConfig],
+        together: bool = True,
+    ) -> None:
+        self.family = family
+        self.parameterisation = parameterisation
+        self.envs = EnvPool(domains)
+        self.drive = lockstep if together else one_at_a_time
 
-        connect_ray(address, workers)
-        actor = ray.remote(num_cpus=1)(_RolloutActor)
-        self._actors = [actor.remote(family, domains) for _ in range(workers)]
-
-    def __call__(self, weights: np.ndarray, jobs: list[list[EpisodeJob]]) -> list[list[Episode]]:
-        import ray
-
-        shared = ray.put(weights)
-        chunks = [
-            actor.drive.remote(shared, a, b, jobs[a:b])
-            # Fewer members than actors leave the last actors idle.
-            for actor, (a, b) in zip(
-                self._actors, contiguous_chunks(len(jobs), len(self._actors)), strict=False
-            )
-        ]
-        return [episodes for chunk in ray.get(chunks) for episodes in chunk]
-
-    def close(self) -> None:
-        import ray
-
-        for actor in self._actors:
-            ray.kill(actor)
-        self._actors = []
+    def __call__(self, candidates: np.ndarray, jobs: list[list[EpisodeJob]]) -> list[list[Episode]]:
+        weights = self.parameterisation.weights(candidates)
+        return self.drive(self.family, weights, jobs, self.envs)

@@ -6,6 +6,12 @@ centre (and, without a shared noise table, the directions) go once per iteration
 memory, each worker forms its members' candidates there, and a task carries only a member
 index and a seed; with a noise table the worker builds the same table once and a direction is
 an offset into it.
+
+Besides a plain objective F(θ, seed) evaluated member by member, a backend runs a *chunk
+evaluator* (adaptation's lockstep rollouts): built once where the evaluations run, by the
+picklable `setup` the backend was made with, and handed a contiguous chunk of members at a time
+(their candidates as rows, and an argument per member), returning a result per member. The
+members are a population's, or the centre repeated (every member the current iterate).
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import repeat
 from multiprocessing import shared_memory
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -29,16 +35,40 @@ from gfpas.workers import worker_pool
 Objective = Callable[[np.ndarray, int], float]
 """F(θ, seed): the value (a reward, maximised) of parameters θ under evaluation seed `seed`."""
 
+ChunkEvaluator = Callable[[np.ndarray, list[Any]], list[Any]]
+"""f(candidates (m, n) float32, an argument per member) -> a result per member."""
+
 BACKENDS = ("serial", "process", "ray")
 
 
 class EvaluationBackend(Protocol):
     def evaluate(self, objective: Objective, population: Population) -> np.ndarray: ...
 
+    def evaluate_chunks(
+        self, center: np.ndarray, population: Population | None, args: list[Any]
+    ) -> list[Any]: ...
+
     def close(self) -> None: ...
 
 
+def candidates(center: np.ndarray, population: Population | None, members: range) -> np.ndarray:
+    """Rows of `members`' candidates: the population's, or (None) the centre for each."""
+    if population is None:
+        return np.repeat(np.asarray(center, np.float32)[None], len(members), 0)
+    return np.stack([population.candidate(j) for j in members])
+
+
 class SerialBackend:
+    """Evaluations in this process; a chunk evaluator gets the whole population as one chunk."""
+
+    def __init__(self, setup: Callable[[], ChunkEvaluator] | None = None) -> None:
+        self._evaluator = setup() if setup is not None else None
+
+    def evaluate_chunks(
+        self, center: np.ndarray, population: Population | None, args: list[Any]
+    ) -> list[Any]:
+        return _evaluator(self._evaluator)(candidates(center, population, range(len(args))), args)
+
     def evaluate(self, objective: Objective, population: Population) -> np.ndarray:
         return np.array(
             [
@@ -68,6 +98,21 @@ def single_threaded_worker() -> None:
     threadpool_limits(1)
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(1)
+
+
+# In a worker (a process of the pool, or a Ray actor's process): its chunk evaluator.
+_WORKER: dict[str, ChunkEvaluator | None] = {}
+
+
+def _init_worker(setup: Callable[[], ChunkEvaluator] | None) -> None:
+    single_threaded_worker()
+    _WORKER["evaluator"] = setup() if setup is not None else None
+
+
+def _evaluator(evaluator: ChunkEvaluator | None) -> ChunkEvaluator:
+    if evaluator is None:
+        raise RuntimeError("this backend was made without a chunk evaluator (setup=None)")
+    return evaluator
 
 
 @dataclass(frozen=True)
@@ -134,6 +179,8 @@ def member_candidate(
 ) -> np.ndarray:
     """Member `member` of a population, formed where it is evaluated: along a row of
     `deltas`, or along the slice of noise table `table` at its direction's offset."""
+    if deltas is None and table is None:  # the centre repeated: no directions
+        return center.copy()
     direction = member // 2
     if table is not None:
         offset = offsets[direction]
@@ -153,9 +200,14 @@ def contiguous_chunks(count: int, parts: int) -> list[tuple[int, int]]:
 def _shared_candidate(shared: SharedPopulation, member: int) -> np.ndarray:
     center = np.ndarray((shared.dim,), np.float32, _attach(shared.center).buf)
     deltas = None
-    if shared.table is None:
+    if shared.deltas is not None:
         deltas = np.ndarray((shared.directions, shared.dim), np.float32, _attach(shared.deltas).buf)
     return member_candidate(center, shared.c, member, deltas, shared.table, shared.offsets)
+
+
+def _evaluate_chunk(shared: SharedPopulation, first: int, end: int, args: list[Any]) -> list[Any]:
+    rows = np.stack([_shared_candidate(shared, j) for j in range(first, end)])
+    return _evaluator(_WORKER.get("evaluator"))(rows, args)
 
 
 def _evaluate_member(objective: Objective, shared: SharedPopulation, member: int, seed: int):
@@ -165,18 +217,26 @@ def _evaluate_member(objective: Objective, shared: SharedPopulation, member: int
 class ProcessBackend:
     """A pool of `workers` spawned processes kept alive across iterations.
 
-    The objective must be picklable (a module-level function or a functools.partial of one).
+    The objective must be picklable (a module-level function or a functools.partial of one),
+    and so must `setup`, which each worker runs once to build its chunk evaluator.
     """
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, setup: Callable[[], ChunkEvaluator] | None = None) -> None:
         if workers < 1:
             raise ValueError(f"evaluation.workers={workers!r} is not allowed: must be >= 1")
         self.workers = workers
-        self._pool = worker_pool(workers, single_threaded_worker)
+        self._pool = worker_pool(workers, _init_worker, (setup,))
         self._center, self._deltas = _SharedBlock(), _SharedBlock()
 
-    def share(self, population: Population) -> SharedPopulation:
-        """Write the centre (and directions drawn afresh) into shared memory."""
+    def share(
+        self, population: Population | None, center: np.ndarray | None = None
+    ) -> SharedPopulation:
+        """Write the centre (and directions drawn afresh) into shared memory; with no
+        population, `center` alone (every member is the centre)."""
+        if population is None:
+            center = np.asarray(center, dtype=np.float32)
+            held = self._center.holding(center)
+            return SharedPopulation(held, center.size, 0.0, None, 0, None, None)
         center = np.asarray(population.center, dtype=np.float32)
         table = population.table_key
         return SharedPopulation(
@@ -188,6 +248,18 @@ class ProcessBackend:
             offsets=tuple(int(o) for o in population.offsets) if table else None,
             table=table,
         )
+
+    def evaluate_chunks(
+        self, center: np.ndarray, population: Population | None, args: list[Any]
+    ) -> list[Any]:
+        """The members split into one contiguous chunk per worker, each formed and evaluated
+        there; results in member order."""
+        shared = self.share(population, center)
+        futures = [
+            self._pool.submit(_evaluate_chunk, shared, a, b, args[a:b])
+            for a, b in contiguous_chunks(len(args), self.workers)
+        ]
+        return [result for future in futures for result in future.result()]
 
     def evaluate(self, objective: Objective, population: Population) -> np.ndarray:
         shared = self.share(population)
@@ -211,8 +283,24 @@ class ProcessBackend:
 class _EvaluationActor:
     """A long-lived Ray actor on one core: evaluates a contiguous chunk of each population."""
 
-    def __init__(self) -> None:
-        single_threaded_worker()
+    def __init__(self, setup: Callable[[], ChunkEvaluator] | None = None) -> None:
+        _init_worker(setup)
+
+    def evaluate_chunk(
+        self,
+        center: np.ndarray,
+        deltas: np.ndarray | None,
+        table: tuple | None,
+        offsets: tuple[int, ...] | None,
+        c: float,
+        first: int,
+        end: int,
+        args: list[Any],
+    ) -> list[Any]:
+        rows = np.stack(
+            [member_candidate(center, c, j, deltas, table, offsets) for j in range(first, end)]
+        )
+        return _evaluator(_WORKER.get("evaluator"))(rows, args)
 
     def evaluate(
         self,
@@ -252,22 +340,52 @@ class RayBackend:
     offsets travel), and the population is split into contiguous chunks, one per actor, as
     EvoTorch splits it. Actors read the arrays zero-copy and form their candidates."""
 
-    def __init__(self, workers: int, address: str = "local") -> None:
+    def __init__(
+        self,
+        workers: int,
+        address: str = "local",
+        setup: Callable[[], ChunkEvaluator] | None = None,
+    ) -> None:
         import ray
 
         if workers < 1:
             raise ValueError(f"evaluation.workers={workers!r} is not allowed: must be >= 1")
         connect_ray(address, workers)
         actor = ray.remote(num_cpus=1)(_EvaluationActor)
-        self._actors = [actor.remote() for _ in range(workers)]
+        self._actors = [actor.remote(setup) for _ in range(workers)]
+
+    def _put(self, center: np.ndarray, population: Population | None) -> tuple:
+        """The object-store references (and small values) actors form candidates from."""
+        import ray
+
+        center = ray.put(np.asarray(center, dtype=np.float32))
+        if population is None:
+            return center, None, None, None, 0.0
+        table = population.table_key
+        deltas = None if table else ray.put(np.asarray(population.deltas, dtype=np.float32))
+        offsets = tuple(int(o) for o in population.offsets) if table else None
+        return center, deltas, table, offsets, float(population.c)
+
+    def _chunks(self, count: int) -> list[tuple]:
+        # Fewer members than actors leave the last actors idle.
+        return list(zip(self._actors, contiguous_chunks(count, len(self._actors)), strict=False))
+
+    def evaluate_chunks(
+        self, center: np.ndarray, population: Population | None, args: list[Any]
+    ) -> list[Any]:
+        import ray
+
+        shared = self._put(center, population)
+        chunks = [
+            actor.evaluate_chunk.remote(*shared, a, b, args[a:b])
+            for actor, (a, b) in self._chunks(len(args))
+        ]
+        return [result for chunk in ray.get(chunks) for result in chunk]
 
     def evaluate(self, objective: Objective, population: Population) -> np.ndarray:
         import ray
 
-        center = ray.put(np.asarray(population.center, dtype=np.float32))
-        table = population.table_key
-        deltas = None if table else ray.put(np.asarray(population.deltas, dtype=np.float32))
-        offsets = tuple(int(o) for o in population.offsets) if table else None
+        center, deltas, table, offsets, c = self._put(population.center, population)
         chunks = [
             actor.evaluate.remote(
                 objective,
@@ -275,14 +393,11 @@ class RayBackend:
                 deltas,
                 table,
                 offsets,
-                float(population.c),
+                c,
                 list(range(a, b)),
                 [int(s) for s in population.seeds[a:b]],
             )
-            # Fewer members than actors leave the last actors idle.
-            for actor, (a, b) in zip(
-                self._actors, contiguous_chunks(len(population), len(self._actors)), strict=False
-            )
+            for actor, (a, b) in self._chunks(len(population))
         ]
         return np.array([v for chunk in ray.get(chunks) for v in chunk], dtype=np.float64)
 
@@ -301,12 +416,17 @@ class RayBackend:
 
 
 def make_backend(
-    kind: str, workers: int = 2, ray_address: str = "local"
+    kind: str,
+    workers: int = 2,
+    ray_address: str = "local",
+    setup: Callable[[], ChunkEvaluator] | None = None,
 ) -> SerialBackend | ProcessBackend | RayBackend:
+    """The backend `evaluation.backend` names; `setup` builds the chunk evaluator where the
+    evaluations run (once per worker)."""
     if kind == "serial":
-        return SerialBackend()
+        return SerialBackend(setup)
     if kind == "process":
-        return ProcessBackend(workers)
+        return ProcessBackend(workers, setup)
     if kind == "ray":
-        return RayBackend(workers, ray_address)
+        return RayBackend(workers, ray_address, setup)
     raise ValueError(f"evaluation.backend={kind!r} is not allowed: choose one of {BACKENDS}")

@@ -23,17 +23,12 @@ from gfpas import trained
 from gfpas.adapt.lifetime import Lifetime, averaged_reward
 from gfpas.adapt.loop import AdaptPlan, adapt
 from gfpas.adapt.policy import Parameterisation, PolicyFamily
-from gfpas.adapt.rollouts import (
-    EnvPool,
-    ProcessRollouts,
-    RayRollouts,
-    lockstep,
-    one_at_a_time,
-)
+from gfpas.adapt.rollouts import DrivingEvaluator
 from gfpas.demonstrations import ensure_dataset
 from gfpas.driving.actions import LABELS
 from gfpas.driving.env import as_domain
 from gfpas.driving.scenes import stalled_car_frame
+from gfpas.es.backends import make_backend
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.identity import identity
@@ -148,19 +143,28 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         )
         before = report(theta0)
         optimizer = GradientFreeOptimizer(OmegaConf.to_object(cfg.optimizer))
-        rollouts, close = _rollouts(cfg, family, domains)
-        try:
+        setup = functools.partial(
+            DrivingEvaluator,
+            family,
+            parameterisation,
+            domains,
+            together=cfg.task.rollout is Rollout.lockstep,
+        )
+        with make_backend(
+            cfg.evaluation.backend.value,
+            cfg.evaluation.workers,
+            cfg.evaluation.ray_address,
+            setup,
+        ) as backend:
             state, lifetime = adapt(
                 optimizer,
-                parameterisation,
-                rollouts,
+                theta0.size,
+                backend,
                 plan,
                 cfg.seed,
                 checkpointer,
                 cfg.progress_every_s,
             )
-        finally:
-            close()
         adapted = parameterisation.weights(state.theta)
         after = report(adapted)
         policy = family.load(adapted)
@@ -188,18 +192,6 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         "lifetime": lifetime.to_json(),
         **metrics,
     }
-
-
-def _rollouts(cfg: DictConfig, family: PolicyFamily, domains: dict):
-    if cfg.evaluation.backend.value == "process":
-        pool = ProcessRollouts(family, domains, cfg.evaluation.workers)
-        return pool, pool.close
-    if cfg.evaluation.backend.value == "ray":
-        pool = RayRollouts(family, domains, cfg.evaluation.workers, cfg.evaluation.ray_address)
-        return pool, pool.close
-    envs = EnvPool(domains)
-    drive = lockstep if cfg.task.rollout is Rollout.lockstep else one_at_a_time
-    return (lambda weights, jobs: drive(family, weights, jobs, envs)), (lambda: None)
 
 
 def _final_metrics(
