@@ -61,6 +61,7 @@ bench: install ## Benchmarks, each printing ratios measured side by side in one 
 	$(PY) benchmarks/adapt_rollouts.py
 	$(PY) benchmarks/adapt_throughput.py
 	$(PY) benchmarks/search_strategies.py
+	$(PY) benchmarks/start_up.py
 
 metrics-doc: install ## Regenerate docs/metrics.md from gfpas.tracking.metrics
 	$(PY) -m gfpas.tracking.metrics > docs/metrics.md

@@ -177,7 +177,16 @@ class Config:
             raise ValueError(f"seed={self.seed!r} is not allowed: must be in [0, {MAX_SEED}]")
 
 
+def _share_the_config_store(self: ConfigStore, memo: dict) -> ConfigStore:
+    return self
+
+
 def register() -> None:
+    # Hydra deep-copies its config repository, and with it the ConfigStore singleton and every
+    # schema in it, each time it builds a cached repository: 95 times (1.4 s) for `--help`,
+    # which lists every group. The store is never changed through a copy (Hydra deep-copies a
+    # node when it loads one), so the copies may share it.
+    ConfigStore.__deepcopy__ = _share_the_config_store  # type: ignore[attr-defined]
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
     # Kept out of the user-facing groups, so `optimizer=?` lists only real choices.
