@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from gfpas import trained
+from gfpas import schema, trained
+from gfpas.adapt.calibration import calibrated_scale
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, has_converged
 from gfpas.adapt.loop import AdaptPlan, adapt, episode_jobs
 from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
@@ -23,7 +24,7 @@ from gfpas.driving.safety import SafetyCounters
 from gfpas.driving.scenes import stalled_car_frame
 from gfpas.es.backends import candidates, make_backend
 from gfpas.es.checkpoint import Checkpointer
-from gfpas.es.config import OptimizerConfig
+from gfpas.es.config import Noise, OptimizerConfig
 from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.models.cloning import BehaviouralCloning
 from gfpas.models.closed_loop import drive_policy
@@ -353,3 +354,24 @@ def test_study_experiments_compose(make_cfg):
     paper = make_cfg("+experiment=four_case", "optimizer=laplace", "task.perturbation=absolute")
     assert paper.optimizer.scale == 0.07 and paper.task.perturbation.value == "absolute"
     assert make_cfg("+experiment=adapt_settings").model.name == "large"
+
+
+def test_a_calibrated_scale_moves_the_actions_by_the_share_asked_for(make_cfg):
+    family = tiny_family()
+    parameterisation = Parameterisation.of(family, Perturbation.layer_relative)
+    frames = np.random.default_rng(0).integers(0, 256, (8, 66, 200, 3), dtype=np.uint8)
+    found = {}
+    for target in (1.0, 4.0):
+        scale, measured = calibrated_scale(
+            family, parameterisation, frames, Noise.laplace, target, start=0.1, seed=0
+        )
+        assert measured == pytest.approx(target, rel=0.1)
+        found[target] = scale
+    assert found[4.0] > 2 * found[1.0]
+    # A function of the policy, the frames and the seed: a rerun finds the same scale.
+    again = calibrated_scale(family, parameterisation, frames, Noise.laplace, 4.0, 0.1, seed=0)
+    assert again[0] == found[4.0]
+    # The measurement leaves the policy at its starting weights.
+    assert np.array_equal(family.flat(), parameterisation.origin)
+    with pytest.raises(ValueError, match=r"task\.action_change_pct=0\.0 is not allowed"):
+        schema.validate(make_cfg(*ADAPT, "task.action_change_pct=0"))

@@ -13,6 +13,11 @@ reward_on: [target]
 episodes_per_member: 1
 centre_episodes: ${preset.adapt_centre_episodes}
 perturbation: layer_relative
+# null: optimizer.scale as configured. A percentage (e.g. 3.5): the noise scale is calibrated
+# at the start so perturbed copies of the starting policy move its actions by that share of
+# their range (the same layer-relative scale moves large's actions 2-5x less than bojarski's).
+action_change_pct: null
+calibration_frames: 32
 episode_s: ${preset.adapt_episode_s}
 iterations: ${preset.adapt_iterations}
 convergence:

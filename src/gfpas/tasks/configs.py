@@ -274,6 +274,11 @@ class AdaptTaskConfig:
     # layer_relative: noise in units of each layer's weight RMS; absolute: the paper's raw
     # noise on every weight (with optimizer=laplace: Laplace(0, 0.07)).
     perturbation: Perturbation = Perturbation.layer_relative
+    # null: the noise scale is optimizer.scale. A percentage: the scale is chosen at the start
+    # so that perturbed copies of the starting policy move its actions by this share of their
+    # range on average, measured on `calibration_frames` validation frames (adapt/calibration.py).
+    action_change_pct: float | None = None
+    calibration_frames: int = 32
     # Seeded target-domain episodes driven before and after adaptation by every setting
     # (Table 4's closed-loop columns); a test, not counted in the lifetime.
     target_test_episodes: int = "${preset.adapt_centre_episodes}"  # type: ignore[assignment]
@@ -301,6 +306,15 @@ class AdaptTaskConfig:
                 raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: >= 1")
         if self.episode_s <= 0:
             raise ValueError(f"task.episode_s={self.episode_s!r} is not allowed: must be > 0")
+        if self.action_change_pct is not None and not 0 < self.action_change_pct < 100:
+            raise ValueError(
+                f"task.action_change_pct={self.action_change_pct!r} is not allowed: null or a "
+                "percentage in (0, 100)"
+            )
+        if self.calibration_frames < 1:
+            raise ValueError(
+                f"task.calibration_frames={self.calibration_frames!r} is not allowed: >= 1"
+            )
 
 
 @dataclass

@@ -111,6 +111,10 @@ METRICS: dict[str, str] = {
     "adapt_episode/reward_pct": "Reward % of each episode, in the order driven (paper Fig. 4).",
     # task=adapt, once at the end.
     "adapt/params": "Parameters of the adapted policy (the optimizer's dimension).",
+    "adapt/noise_scale": "The optimizer's noise scale the run used: optimizer.scale, or the "
+    "scale task.action_change_pct calibrated.",
+    "adapt/start_action_change_pct": "Mean |Δaction| of the starting policy's perturbed copies "
+    "(θ ± scale·Δ) on validation frames, in % of each action's range, at that scale.",
     "adapt/converged": "1 if the centre's reward % reached the convergence level, else 0.",
     "adapt/final_averaged_reward_pct": "Averaged reward % of the last window at the end.",
     "adapt/initial_centre_reward_pct": "Centre reward % of the starting policy (iteration 0).",
