@@ -14,9 +14,10 @@ from mlflow.tracking import MlflowClient
 
 from gfpas.pipeline import STAGES
 from gfpas.report import figures
-from gfpas.report.runs import RESUMED_FROM, metric_history, resume_chain
+from gfpas.report.runs import metric_history, resume_chain
 from gfpas.report.table import Table, fmt, latex_escape
 from gfpas.tasks import run_task
+from gfpas.tracking.tags import RESUMED_FROM_RUN as RESUMED_FROM
 
 TITLES = (
     "Table 2",

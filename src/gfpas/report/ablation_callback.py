@@ -13,6 +13,7 @@ from omegaconf import DictConfig
 
 from gfpas.report.figures import noise_ablation_figure
 from gfpas.report.runs import tag
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.run import PARENT_RUN_FILE
 
 
@@ -27,7 +28,10 @@ class NoiseAblationFigure(Callback):
         children = client.search_runs(
             [experiment], f"tags.mlflow.parentRunId = '{parent['run_id']}'"
         )
-        runs = {(tag(r, "noise"), tag(r, "estimator"), tag(r, "noise_scale")): r for r in children}
+        runs = {
+            (tag(r, tag_names.NOISE), tag(r, tag_names.ESTIMATOR), tag(r, tag_names.NOISE_SCALE)): r
+            for r in children
+        }
         path = noise_ablation_figure(
             runs, parent_file.parent / "noise_ablation.png", client,
             f"noise ablation (preset {config.preset.name})",

@@ -16,6 +16,7 @@ from gfpas.report.tables import (
     crashes_per_episode,
     four_case_runs,
 )
+from gfpas.tracking import tags as tag_names
 
 # The bars this project set itself (issue "The study learns"), not the paper's figures.
 BC_CRASH_FREE_PCT = 90.0
@@ -74,7 +75,7 @@ def bc_drives(client: MlflowClient, preset: str) -> Claim:
 
 
 def searched_nets_lower_loss(client: MlflowClient, preset: str) -> Claim:
-    runs = newest_by(finished_runs(client, "bc", preset), lambda r: tag(r, "model"))
+    runs = newest_by(finished_runs(client, "bc", preset), lambda r: tag(r, tag_names.MODEL))
     test = {m: r.data.metrics.get("bc/test_total_mse") for m, r in runs.items()}
     if test.get("bojarski") is None or not any(test.get(m) for m in ("small", "large")):
         return Claim("Table 2", LOWER_LOSS, "not measured", "the BC runs are missing.")
@@ -211,7 +212,7 @@ def laplace_less_noisy(client: MlflowClient, preset: str) -> Claim:
     for run in noise_ablation_runs(client, preset).values():
         value = run.data.metrics.get("search/final_best_reward")
         if value is not None:
-            best.setdefault(tag(run, "noise"), []).append(value)
+            best.setdefault(tag(run, tag_names.NOISE), []).append(value)
     if not {"laplace", "gaussian"} <= set(best):
         return Claim("Fig. 3b", LAPLACE, "not measured", "the ablation runs are missing.")
     mean = {k: sum(v) / len(v) for k, v in best.items()}

@@ -11,6 +11,7 @@ from mlflow.tracking import MlflowClient
 
 from gfpas.report.plots import line_plot
 from gfpas.report.runs import finished_runs, metric_history, newest_by, tag
+from gfpas.tracking import tags as tag_names
 
 
 def _moving_average(values: list[float], window: int) -> list[float]:
@@ -56,8 +57,17 @@ def adaptation_figures(runs: dict, out_dir: Path, client: MlflowClient, window: 
 
 
 def noise_ablation_runs(client: MlflowClient, preset: str) -> dict:
-    runs = finished_runs(client, "search", preset, "tags.`gfpas.study` = 'noise_ablation'")
-    return newest_by(runs, lambda r: (tag(r, "noise"), tag(r, "estimator"), tag(r, "noise_scale")))
+    runs = finished_runs(
+        client, "search", preset, f"tags.`{tag_names.STUDY}` = '{tag_names.NOISE_ABLATION_STUDY}'"
+    )
+    return newest_by(
+        runs,
+        lambda r: (
+            tag(r, tag_names.NOISE),
+            tag(r, tag_names.ESTIMATOR),
+            tag(r, tag_names.NOISE_SCALE),
+        ),
+    )
 
 
 def noise_ablation_figure(runs: dict, path: Path, client: MlflowClient, title: str) -> Path:
@@ -76,7 +86,7 @@ def noise_ablation_figure(runs: dict, path: Path, client: MlflowClient, title: s
 
 def _search_label(run: Run) -> str:
     return (
-        f"{tag(run, 'search.strategy')} ({tag(run, 'search_space')}, budget "
+        f"{tag(run, tag_names.SEARCH_STRATEGY)} ({tag(run, tag_names.SEARCH_SPACE)}, budget "
         f"{run.data.params.get('reward.param_budget', 'None')})"
     )
 

@@ -9,8 +9,7 @@ from mlflow.entities import Run, ViewType
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
-# Set by gfpas.tracking.run on a run that took over another's state directory.
-RESUMED_FROM = "gfpas.resumed_from_run"
+from gfpas.tracking import tags as tag_names
 
 
 def finished_runs(client: MlflowClient, task: str, preset: str, extra: str = "") -> list[Run]:
@@ -19,13 +18,13 @@ def finished_runs(client: MlflowClient, task: str, preset: str, extra: str = "")
     if not experiments:
         return []
     query = (
-        f"tags.`gfpas.task` = '{task}' and tags.`gfpas.preset` = '{preset}' and "
+        f"tags.`{tag_names.TASK}` = '{task}' and tags.`{tag_names.PRESET}` = '{preset}' and "
         "attributes.status = 'FINISHED'" + (f" and {extra}" if extra else "")
     )
     runs = client.search_runs(
         experiments, query, order_by=["attributes.start_time DESC"], max_results=5000
     )
-    return [r for r in runs if r.data.tags.get("gfpas.role") != "sweep"]
+    return [r for r in runs if r.data.tags.get(tag_names.ROLE) != "sweep"]
 
 
 def newest_by(runs: list[Run], key: Callable[[Run], Hashable]) -> dict[Hashable, Run]:
@@ -48,7 +47,7 @@ def resume_chain(client: MlflowClient, run: Run) -> list[Run]:
     chain = [run]
     while (
         chain[-1].data.params.get("resume") != "False"
-        and (previous := chain[-1].data.tags.get(RESUMED_FROM)) is not None
+        and (previous := chain[-1].data.tags.get(tag_names.RESUMED_FROM_RUN)) is not None
         and previous not in {r.info.run_id for r in chain}
     ):
         try:
@@ -71,12 +70,15 @@ def metric_history(client: MlflowClient, run: Run, key: str) -> tuple[list[int],
     return steps, [by_step[s] for s in steps]
 
 
-def tag(run: Run, name: str, default: str = "") -> str:
-    return run.data.tags.get(f"gfpas.{name}", default)
+def tag(run: Run, key: str, default: str = "") -> str:
+    """The run's tag `key` (a name from gfpas.tracking.tags)."""
+    return run.data.tags.get(key, default)
 
 
 def search_runs(client: MlflowClient, preset: str) -> list[Run]:
     """The searches proper (and random baselines) at `preset`: not the noise ablation's."""
     return [
-        r for r in finished_runs(client, "search", preset) if tag(r, "study") != "noise_ablation"
+        r
+        for r in finished_runs(client, "search", preset)
+        if tag(r, tag_names.STUDY) != tag_names.NOISE_ABLATION_STUDY
     ]

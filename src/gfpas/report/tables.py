@@ -10,6 +10,7 @@ from mlflow.tracking import MlflowClient
 
 from gfpas.report.runs import finished_runs, metric_history, newest_by, search_runs, tag
 from gfpas.report.table import Table, fmt
+from gfpas.tracking import tags as tag_names
 
 FOUR_CASES = (("bojarski", "random"), ("bojarski", "demo"), ("large", "random"), ("large", "demo"))
 SETTINGS = ("S", "S+T", "T")
@@ -23,13 +24,13 @@ def _short(run: Run) -> str:
 def bc_evaluations(client: MlflowClient, preset: str) -> dict:
     """The newest task=evaluate run of each (model, domain) that drove a BC checkpoint."""
     return newest_by(
-        finished_runs(client, "evaluate", preset, "tags.`gfpas.policy_source` = 'bc'"),
-        lambda r: (tag(r, "model"), tag(r, "domain")),
+        finished_runs(client, "evaluate", preset, f"tags.`{tag_names.POLICY_SOURCE}` = 'bc'"),
+        lambda r: (tag(r, tag_names.MODEL), tag(r, tag_names.DOMAIN)),
     )
 
 
 def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
-    runs = newest_by(finished_runs(client, "bc", preset), lambda r: tag(r, "model"))
+    runs = newest_by(finished_runs(client, "bc", preset), lambda r: tag(r, tag_names.MODEL))
     driven = bc_evaluations(client, preset)
     reference = paper.get("bc_results", {})
     table = Table(
@@ -103,8 +104,8 @@ def search_table(client: MlflowClient, preset: str) -> Table:
     runs = newest_by(
         searches,
         lambda r: (
-            tag(r, "search_space"),
-            tag(r, "search.strategy"),
+            tag(r, tag_names.SEARCH_SPACE),
+            tag(r, tag_names.SEARCH_STRATEGY),
             r.data.params.get("reward.param_budget", "None"),
         ),
     )
@@ -158,8 +159,8 @@ def search_table(client: MlflowClient, preset: str) -> Table:
 
 def four_case_runs(client: MlflowClient, preset: str) -> dict:
     return newest_by(
-        finished_runs(client, "adapt", preset, "tags.`gfpas.reward_on` = 'T'"),
-        lambda r: (tag(r, "model"), tag(r, "init")),
+        finished_runs(client, "adapt", preset, f"tags.`{tag_names.REWARD_ON}` = 'T'"),
+        lambda r: (tag(r, tag_names.MODEL), tag(r, tag_names.INIT)),
     )
 
 
@@ -240,8 +241,8 @@ def crashes_per_episode(metrics: dict) -> float | None:
 
 def _settings_runs(client: MlflowClient, preset: str) -> dict:
     return newest_by(
-        finished_runs(client, "adapt", preset, "tags.`gfpas.init` = 'demo'"),
-        lambda r: (tag(r, "model"), tag(r, "reward_on")),
+        finished_runs(client, "adapt", preset, f"tags.`{tag_names.INIT}` = 'demo'"),
+        lambda r: (tag(r, tag_names.MODEL), tag(r, tag_names.REWARD_ON)),
     )
 
 

@@ -41,6 +41,7 @@ from gfpas.search.config import EvolutionConfig, LocalityConfig
 from gfpas.search.controller import Controller, Decoding
 from gfpas.search.evaluate import Evaluation, Evaluator
 from gfpas.search.tally import Tally
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.metrics import es_step_metrics, log_metrics
 
 
@@ -432,4 +433,4 @@ def evolution_search(
 
 def _set_arch_tag(spec: ArchSpec) -> None:
     if mlflow.active_run() is not None:
-        mlflow.set_tag("gfpas.search.current_arch", spec.canonical())
+        mlflow.set_tag(tag_names.SEARCH_CURRENT_ARCH, spec.canonical())

@@ -41,6 +41,7 @@ from gfpas.models.closed_loop import drive_policy
 from gfpas.models.data import DemoDataModule
 from gfpas.schema import model_spec
 from gfpas.tasks.configs import REWARD_DOMAINS, Init, Rollout
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.logged import log_demonstrations, log_policy, version_tags
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
@@ -111,12 +112,12 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     checkpointer = Checkpointer(state_dir)
     setting = setting_name(reward_on)
     tags = {
-        "gfpas.model": cfg.model.name,
-        "gfpas.init": container["task"]["init"],
-        "gfpas.reward_on": setting,
-        "gfpas.noise": container["optimizer"]["noise"],
-        "gfpas.estimator": container["optimizer"]["estimator"],
-        "gfpas.dataset": root.name,
+        tag_names.MODEL: cfg.model.name,
+        tag_names.INIT: container["task"]["init"],
+        tag_names.REWARD_ON: setting,
+        tag_names.NOISE: container["optimizer"]["noise"],
+        tag_names.ESTIMATOR: container["optimizer"]["estimator"],
+        tag_names.DATASET: root.name,
     }
     plan = AdaptPlan(
         tuple(reward_on),

@@ -32,6 +32,7 @@ from gfpas.models.dagger import relabelled_shard
 from gfpas.models.data import DemoDataModule, channel_statistics
 from gfpas.progress import ProgressLine
 from gfpas.schema import model_spec
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.logged import DEMO_SPLITS, log_demonstrations, log_policy, version_tags
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
@@ -101,7 +102,11 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     params = parameter_count(spec)
     root = ensure_dataset(task.data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
     state_dir = state_dir_of(cfg)
-    tags = {"gfpas.model": cfg.model.name, "gfpas.arch": spec.digest(), "gfpas.dataset": root.name}
+    tags = {
+        tag_names.MODEL: cfg.model.name,
+        tag_names.ARCH: spec.digest(),
+        tag_names.DATASET: root.name,
+    }
     with tracked_run(
         cfg, run_name=f"bc-{cfg.model.name}", tags=tags, state_dir=state_dir
     ) as run_id:

@@ -15,6 +15,7 @@ from gfpas.driving.camera import draw_speed_gauge
 from gfpas.driving.conditions import CONDITIONS, apply_condition, condition_grid
 from gfpas.driving.dataset import MANIFEST, episode_seed
 from gfpas.driving.env import DriveEnv, as_domain
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
 
@@ -45,7 +46,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     # The dataset directory is the collection's resumable state: a rerun after a kill takes
     # over (and marks KILLED) the run that wrote its shards, and no two collections share it.
     with tracked_run(
-        cfg, run_name=f"collect-{root.name}", tags={"gfpas.dataset": root.name}, state_dir=root
+        cfg, run_name=f"collect-{root.name}", tags={tag_names.DATASET: root.name}, state_dir=root
     ):
         summary = build_dataset(task, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
         grid = sample_grid(task, cfg.seed, task.grid_samples)

@@ -10,6 +10,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas.es import Checkpointer, GradientFreeOptimizer, make_backend, objectives, optimize
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.metrics import es_step_metrics, log_metrics
 from gfpas.tracking.params import config_hash
 from gfpas.tracking.run import tracked_run
@@ -31,10 +32,10 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     checkpointer = Checkpointer(state_dir(cfg), every=task.checkpoint_every)
     optimizer = GradientFreeOptimizer(optimizer_cfg)
     tags = {
-        "gfpas.objective": name,
-        "gfpas.noise": optimizer_cfg.noise.value,
-        "gfpas.estimator": optimizer_cfg.estimator.value,
-        "gfpas.step": optimizer_cfg.step.value,
+        tag_names.OBJECTIVE: name,
+        tag_names.NOISE: optimizer_cfg.noise.value,
+        tag_names.ESTIMATOR: optimizer_cfg.estimator.value,
+        tag_names.STEP: optimizer_cfg.step.value,
     }
     run_name = f"{name}-{task.dim}-{optimizer_cfg.noise.value}-{optimizer_cfg.estimator.value}"
     with (

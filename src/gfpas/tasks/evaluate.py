@@ -32,6 +32,7 @@ from gfpas import trained
 from gfpas.models.cloning import BehaviouralCloning, load_policy_checkpoint
 from gfpas.models.closed_loop import drive_policy
 from gfpas.schema import model_spec
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.logged import MODEL_URI_SCHEMES, is_model_uri, load_policy
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run, tracking_uri
@@ -108,12 +109,12 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         )
     domain = OmegaConf.to_container(cfg.domain, resolve=True, enum_to_str=True)
     tags = {
-        "gfpas.model": cfg.model.name,
-        "gfpas.domain": cfg.domain.name,
-        "gfpas.policy": policy,
+        tag_names.MODEL: cfg.model.name,
+        tag_names.DOMAIN: cfg.domain.name,
+        tag_names.POLICY: policy,
         # bc: the BC training of `model` (Table 2's driving columns); checkpoint: a given file;
         # mlflow: a logged policy.
-        "gfpas.policy_source": source,
+        tag_names.POLICY_SOURCE: source,
     }
     with tracked_run(
         cfg, run_name=f"evaluate-{cfg.model.name}-{cfg.domain.name}", tags=tags

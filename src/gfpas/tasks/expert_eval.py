@@ -11,6 +11,7 @@ from gfpas.driving.dataset import episode_seed
 from gfpas.driving.env import DriveEnv, as_domain
 from gfpas.driving.rollout import expert_policy, run_episode
 from gfpas.driving.safety import SafetyCounters
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
 from gfpas.workers import worker_pool
@@ -34,7 +35,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     seeds = [episode_seed(cfg.seed, "val", 1_000_000 + k) for k in range(task.episodes)]
     chunks = [seeds[w :: task.workers] for w in range(task.workers) if seeds[w :: task.workers]]
     with tracked_run(
-        cfg, run_name=f"expert-{cfg.domain.name}", tags={"gfpas.domain": cfg.domain.name}
+        cfg, run_name=f"expert-{cfg.domain.name}", tags={tag_names.DOMAIN: cfg.domain.name}
     ):
         with worker_pool(len(chunks)) as pool:
             results = [

@@ -34,6 +34,7 @@ from gfpas.search.loop import Budget, Growth, es_search, evolution_search, rando
 from gfpas.search.reward import RewardConfig
 from gfpas.search.tally import Tally
 from gfpas.tasks.configs import Strategy
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.logged import log_demonstrations
 from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.run import tracked_run
@@ -99,12 +100,12 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     state_dir = Path(cfg.paths.state_dir) / "search" / identity(cfg, keys)
     strategy = container["task"]["strategy"]
     tags = {
-        "gfpas.search.strategy": strategy,
-        "gfpas.search_space": space.name,
-        "gfpas.noise": container["optimizer"]["noise"],
-        "gfpas.estimator": container["optimizer"]["estimator"],
-        "gfpas.noise_scale": str(cfg.optimizer.scale),
-        "gfpas.dataset": root.name,
+        tag_names.SEARCH_STRATEGY: strategy,
+        tag_names.SEARCH_SPACE: space.name,
+        tag_names.NOISE: container["optimizer"]["noise"],
+        tag_names.ESTIMATOR: container["optimizer"]["estimator"],
+        tag_names.NOISE_SCALE: str(cfg.optimizer.scale),
+        tag_names.DATASET: root.name,
     }
     with tracked_run(
         cfg, run_name=f"search-{strategy}-{space.name}", tags=tags, state_dir=state_dir
@@ -138,7 +139,7 @@ def _finish(
         mlflow.log_text(json.dumps(tally.trainings, indent=1), "search/trainings.json")
         mlflow.log_text(json.dumps(tally.iterations, indent=1), "search/iterations.json")
         if tally.best is not None:
-            mlflow.set_tag("gfpas.search.best_arch", tally.best["arch"])
+            mlflow.set_tag(tag_names.SEARCH_BEST_ARCH, tally.best["arch"])
         mlflow.log_text("\n".join(tally.decisions) + "\n", "search/decisions.txt")
     if tally.best is None:
         log.warning("search trained no child within its budget: nothing to export")

@@ -25,6 +25,7 @@ from omegaconf import DictConfig
 from torch import nn
 
 import gfpas
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.params import config_hash
 
 log = logging.getLogger(__name__)
@@ -131,9 +132,9 @@ def log_policy(
 def version_tags(cfg: DictConfig) -> dict[str, str]:
     """Tags of a registered policy version: the study, preset and config that made it."""
     return {
-        "gfpas.study": str(cfg.tracking.experiment),
-        "gfpas.preset": str(cfg.preset.name),
-        "gfpas.config_hash": config_hash(cfg),
+        tag_names.STUDY: str(cfg.tracking.experiment),
+        tag_names.PRESET: str(cfg.preset.name),
+        tag_names.CONFIG_HASH: config_hash(cfg),
     }
 
 

@@ -18,6 +18,7 @@ from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas.termination import Terminated
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.git import git_commit
 from gfpas.tracking.params import config_hash, flatten, resolved_container
 from gfpas.tracking.store import absolute_tracking_uri, ensure_store, open_experiment
@@ -54,9 +55,9 @@ def _hydra_tags() -> dict[str, str]:
     if not HydraConfig.initialized():
         return {}
     hydra_cfg = HydraConfig.get()
-    tags = {"gfpas.overrides": " ".join(hydra_cfg.overrides.task)}
+    tags = {tag_names.OVERRIDES: " ".join(hydra_cfg.overrides.task)}
     if hydra_cfg.mode == RunMode.MULTIRUN:
-        tags["gfpas.sweep_job"] = str(hydra_cfg.job.num)
+        tags[tag_names.SWEEP_JOB] = str(hydra_cfg.job.num)
     return tags
 
 
@@ -75,7 +76,7 @@ def _take_over_from(client: MlflowClient, state_dir: Path) -> dict[str, str]:
             client.set_terminated(previous, "KILLED")
     except MlflowException:
         return {}  # that run lives in another store
-    return {"gfpas.resumed_from_run": previous}
+    return {tag_names.RESUMED_FROM_RUN: previous}
 
 
 @contextmanager
@@ -116,8 +117,8 @@ def finished_run_of(cfg: DictConfig) -> str | None:
         return None
     runs = client.search_runs(
         experiments,
-        f"tags.`gfpas.config_hash` = '{config_hash(cfg)}' and "
-        f"tags.`gfpas.task` = '{cfg.task.name}' and attributes.status = 'FINISHED'",
+        f"tags.`{tag_names.CONFIG_HASH}` = '{config_hash(cfg)}' and "
+        f"tags.`{tag_names.TASK}` = '{cfg.task.name}' and attributes.status = 'FINISHED'",
         max_results=1,
     )
     return runs[0].info.run_id if runs else None
@@ -149,13 +150,13 @@ def tracked_run(
         resume_tags = _take_over_from(client, state_dir) if state_dir is not None else {}
         commit, dirty = git_commit()
         all_tags = {
-            "gfpas.task": str(cfg.task.name),
-            "gfpas.preset": str(cfg.preset.name),
+            tag_names.TASK: str(cfg.task.name),
+            tag_names.PRESET: str(cfg.preset.name),
             # The study a run belongs to (its experiment's name), for reports that look it up.
-            "gfpas.study": str(cfg.tracking.experiment),
-            "gfpas.config_hash": config_hash(cfg),
+            tag_names.STUDY: str(cfg.tracking.experiment),
+            tag_names.CONFIG_HASH: config_hash(cfg),
             "mlflow.source.git.commit": commit,
-            "gfpas.git_dirty": str(dirty).lower(),
+            tag_names.GIT_DIRTY: str(dirty).lower(),
             **_hydra_tags(),
             **resume_tags,
             **(tags or {}),

@@ -20,6 +20,7 @@ from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
+from gfpas.tracking import tags as tag_names
 from gfpas.tracking.store import open_experiment
 
 if TYPE_CHECKING:
@@ -44,10 +45,10 @@ def _read_parent(config: DictConfig) -> dict[str, str] | None:
 def _process_is_gone(tags: dict[str, str]) -> bool:
     """Whether the sweep process a parent run's tags name has ended: only provable on the host
     it ran on, and for a run that names its process (older ones do not)."""
-    if tags.get("gfpas.host") != socket.gethostname() or "gfpas.pid" not in tags:
+    if tags.get(tag_names.HOST) != socket.gethostname() or tag_names.PID not in tags:
         return False
     try:
-        os.kill(int(tags["gfpas.pid"]), 0)
+        os.kill(int(tags[tag_names.PID]), 0)
     except ProcessLookupError:
         return True
     except PermissionError:
@@ -58,7 +59,7 @@ def _process_is_gone(tags: dict[str, str]) -> bool:
 def close_stale_parents(client: MlflowClient, experiment_id: str, tags: dict[str, str]) -> None:
     """Mark KILLED the RUNNING parents (and their RUNNING jobs) of earlier runs of this sweep
     (same task, preset and overrides) whose process is gone: a sweep killed outright."""
-    query = "attributes.status = 'RUNNING' and tags.`gfpas.role` = 'sweep'"
+    query = f"attributes.status = 'RUNNING' and tags.`{tag_names.ROLE}` = 'sweep'"
     for parent in client.search_runs([experiment_id], query):
         # Compared here, not in the filter string: overrides may hold quotes.
         same_sweep = all(parent.data.tags.get(key) == value for key, value in tags.items())
@@ -83,10 +84,10 @@ class MlflowSweepCallback(Callback):
         client, experiment_id = open_experiment(uri, config.tracking, config.task.name)
         sweep_dir = Path(config.hydra.sweep.dir)
         tags = {
-            "gfpas.role": "sweep",
-            "gfpas.task": str(config.task.name),
-            "gfpas.preset": str(config.preset.name),
-            "gfpas.overrides": " ".join(config.hydra.overrides.task),
+            tag_names.ROLE: "sweep",
+            tag_names.TASK: str(config.task.name),
+            tag_names.PRESET: str(config.preset.name),
+            tag_names.OVERRIDES: " ".join(config.hydra.overrides.task),
         }
         close_stale_parents(client, experiment_id, tags)
         run = client.create_run(
@@ -94,10 +95,10 @@ class MlflowSweepCallback(Callback):
             run_name=f"sweep {sweep_dir.parent.name}/{sweep_dir.name}",
             tags={
                 **tags,
-                "gfpas.sweep_dir": str(sweep_dir),
+                tag_names.SWEEP_DIR: str(sweep_dir),
                 # Who runs the sweep, so that a later run of it can tell this one was killed.
-                "gfpas.host": socket.gethostname(),
-                "gfpas.pid": str(os.getpid()),
+                tag_names.HOST: socket.gethostname(),
+                tag_names.PID: str(os.getpid()),
             },
         )
         sweep_dir.mkdir(parents=True, exist_ok=True)
