@@ -16,6 +16,7 @@ import os
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from gfpas.es import (
     GradientFreeOptimizer,
@@ -71,15 +72,18 @@ def main() -> None:
         for label, objective, dim in cases:
             for table in (0, args.table):
                 cfg = OptimizerConfig(population=args.population, noise_table_size=table)
-                serial_s, serial_theta = timed(
-                    SerialBackend(), objective, cfg, dim, args.iterations
-                )
+                serial_s, _ = timed(SerialBackend(), objective, cfg, dim, args.iterations)
                 process_s, process_theta = timed(backend, objective, cfg, dim, args.iterations)
-                same = np.array_equal(serial_theta, process_theta)
+                # The workers run one BLAS thread; this process may run several, and a dot
+                # product of millions of numbers then sums in another order (last bits). The
+                # iterates are compared with a serial run on one thread, as the workers run.
+                with threadpool_limits(1):
+                    _, reference = timed(SerialBackend(), objective, cfg, dim, args.iterations)
+                same = np.array_equal(reference, process_theta)
                 ray_s = float("nan")
                 if ray_backend is not None:
                     ray_s, ray_theta = timed(ray_backend, objective, cfg, dim, args.iterations)
-                    same = same and np.array_equal(serial_theta, ray_theta)
+                    same = same and np.array_equal(reference, ray_theta)
                 print(
                     f"{label:<10} {dim:>10,} {'table' if table else 'fresh':<10} "
                     f"{serial_s:>9.2f} {process_s:>10.2f} {ray_s:>7.2f} "
