@@ -54,22 +54,24 @@ def calibrated_scale(
     parameterisation: Parameterisation,
     frames: np.ndarray,
     noise_kind: Noise,
-    target_pct: float,
+    target_pct: float | None,
     start: float,
     seed: int,
     directions: int = 2,
     steps: int = 4,
 ) -> tuple[float, float]:
-    """The scale (and the action change it gives) found by `steps` proportional corrections
-    from `start`: the change grows about linearly with small scales. The scale is rounded to 4
-    significant digits, so that a rerun whose float sums differ in the last bits (another
-    thread count) still draws the same perturbations and resumes bit for bit."""
+    """The noise scale and the action change it gives. `target_pct` None: `start` as it is;
+    else the scale found by `steps` proportional corrections from `start` (the change grows
+    about linearly with small scales), rounded to 4 significant digits so that a rerun whose
+    float sums differ in the last bits (another thread count) still draws the same
+    perturbations and resumes bit for bit."""
     rng = np.random.default_rng(seed)
     unit = noise.sample(noise_kind, 1.0, rng, (directions, parameterisation.origin.size))
     scale = start
-    for _ in range(steps):
-        measured = action_change_pct(family, parameterisation, unit, frames, scale)
-        # A network whose actions do not move at all (saturated) gets a ten times larger try.
-        scale *= target_pct / measured if measured > 0 else 10.0
-    scale = float(f"{scale:.4g}")
+    if target_pct is not None:
+        for _ in range(steps):
+            measured = action_change_pct(family, parameterisation, unit, frames, scale)
+            # A network whose actions do not move at all (saturated) gets a ten times larger try.
+            scale *= target_pct / measured if measured > 0 else 10.0
+        scale = float(f"{scale:.4g}")
     return scale, action_change_pct(family, parameterisation, unit, frames, scale)

@@ -21,7 +21,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas import trained
-from gfpas.adapt.calibration import action_change_pct, calibrated_scale
+from gfpas.adapt.calibration import calibrated_scale
 from gfpas.adapt.lifetime import Lifetime, averaged_reward
 from gfpas.adapt.loop import AdaptPlan, adapt
 from gfpas.adapt.policy import Parameterisation, PolicyFamily
@@ -31,7 +31,6 @@ from gfpas.driving.actions import LABELS
 from gfpas.driving.dataset import DemoSplit
 from gfpas.driving.env import as_domain
 from gfpas.driving.scenes import stalled_car_frame
-from gfpas.es import noise
 from gfpas.es.backends import make_backend
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.engine import GradientFreeOptimizer
@@ -148,22 +147,28 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         )
         before = report(theta0)
         optimizer_cfg = OmegaConf.to_object(cfg.optimizer)
-        if task.action_change_pct is not None:
-            optimizer_cfg = _calibrated(optimizer_cfg, family, parameterisation, root, cfg)
-        log_metrics(
-            {
-                "adapt/noise_scale": optimizer_cfg.scale,
-                "adapt/start_action_change_pct": action_change_pct(
-                    family,
-                    parameterisation,
-                    noise.sample(
-                        optimizer_cfg.noise, 1.0, np.random.default_rng(cfg.seed), (2, theta0.size)
-                    ),
-                    _calibration_frames(root, task.calibration_frames),
-                    optimizer_cfg.scale,
-                ),
-            }
+        # The noise scale (calibrated when task.action_change_pct asks for an effect) and how
+        # far it moves the starting policy's actions, measured either way.
+        scale, moved = calibrated_scale(
+            family,
+            parameterisation,
+            _calibration_frames(root, task.calibration_frames),
+            optimizer_cfg.noise,
+            task.action_change_pct,
+            optimizer_cfg.scale,
+            cfg.seed,
         )
+        if task.action_change_pct is not None:
+            log.info(
+                "noise scale %.4g (optimizer.scale %.4g) moves the starting policy's actions by "
+                "%.2f %% of their range (task.action_change_pct=%s)",
+                scale,
+                optimizer_cfg.scale,
+                moved,
+                task.action_change_pct,
+            )
+            optimizer_cfg = dataclasses.replace(optimizer_cfg, scale=scale)
+        log_metrics({"adapt/noise_scale": scale, "adapt/start_action_change_pct": moved})
         optimizer = GradientFreeOptimizer(optimizer_cfg)
         setup = functools.partial(
             DrivingEvaluator,
@@ -220,27 +225,6 @@ def _calibration_frames(root: Path, count: int) -> np.ndarray:
     """`count` validation frames spread evenly over the split."""
     split = DemoSplit(root, "val")
     return np.stack([split[int(i)][0] for i in np.linspace(0, len(split) - 1, count).astype(int)])
-
-
-def _calibrated(optimizer_cfg, family, parameterisation, root: Path, cfg: DictConfig):
-    scale, measured = calibrated_scale(
-        family,
-        parameterisation,
-        _calibration_frames(root, cfg.task.calibration_frames),
-        optimizer_cfg.noise,
-        cfg.task.action_change_pct,
-        optimizer_cfg.scale,
-        cfg.seed,
-    )
-    log.info(
-        "noise scale %.4g (optimizer.scale %.4g) moves the starting policy's actions by %.2f %% "
-        "of their range (task.action_change_pct=%s)",
-        scale,
-        optimizer_cfg.scale,
-        measured,
-        cfg.task.action_change_pct,
-    )
-    return dataclasses.replace(optimizer_cfg, scale=scale)
 
 
 def _final_metrics(
