@@ -203,15 +203,16 @@ def test_batched_and_single_rollouts_drive_identically():
         assert ours.counters.distance_m == pytest.approx(reference.counters.distance_m, rel=1e-5)
 
 
-def driven_here_and_on(backend_of, members: int = 4):
+def driven_here_and_on(backend_of, members: int = 4, together: bool = True):
     """A perturbed population of the tiny policy (and its centre, repeated) driven here by a
-    DrivingEvaluator and on the backend `backend_of(setup)` makes: (here, there) rewards."""
+    lockstep DrivingEvaluator and on the backend `backend_of(setup)` makes, whose evaluator
+    drives in lockstep (`together`) or one policy at a time: (here, there) rewards."""
     family = tiny_family()
     parameterisation = Parameterisation.of(family, Perturbation.layer_relative)
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=members // 2, scale=0.2))
     population, _ = optimizer.ask(optimizer.init(np.full(family.dim, 0.1, np.float32), seed=0))
     jobs = [episode_jobs(s, ("source", "target"), 1) for s in population.seeds]
-    setup = functools.partial(DrivingEvaluator, family, parameterisation, SHORT)
+    setup = functools.partial(DrivingEvaluator, family, parameterisation, SHORT, together)
     here = DrivingEvaluator(family, parameterisation, SHORT)
     centre_jobs = [[job] for job in jobs[0]]
     expected = (
@@ -230,11 +231,14 @@ def driven_here_and_on(backend_of, members: int = 4):
     return [rewards(r) for r in expected], [rewards(r) for r in found]
 
 
-@pytest.mark.parametrize("kind", ["serial", "process"])
-def test_a_backend_drives_the_members_and_the_centre_that_the_evaluator_drives_here(kind):
+@pytest.mark.parametrize(
+    ("kind", "together"), [("serial", True), ("process", True), ("process", False)]
+)
+def test_a_backend_drives_the_members_and_the_centre_that_the_evaluator_drives_here(kind, together):
     """The workers form each member's candidate from shared memory and its weights through
-    the parameterisation, as this process does: the same episodes, member for member."""
-    here, there = driven_here_and_on(lambda setup: make_backend(kind, 2, setup=setup))
+    the parameterisation, as this process does: the same episodes, member for member, in
+    lockstep or (the reference rollout, on any backend) one policy at a time."""
+    here, there = driven_here_and_on(lambda setup: make_backend(kind, 2, setup=setup), 4, together)
     assert there == here
 
 
@@ -338,12 +342,8 @@ def test_adapt_config_errors_name_the_key(make_cfg):
 
     with pytest.raises(ValueError, match=r"task\.reward_on=\['moon'\]"):
         validate(make_cfg(*ADAPT, "task.reward_on=[moon]"))
-    # The process backend drives in lockstep: it refuses the reference rollout, not ignores it.
-    reference = [*ADAPT, "task.rollout=one_at_a_time"]
-    with pytest.raises(ValueError, match=r"task\.rollout=one_at_a_time is not allowed with "):
-        validate(make_cfg(*reference, "evaluation.backend=process"))
-    validate(make_cfg(*reference, "evaluation.backend=serial"))
-    validate(make_cfg(*ADAPT, "evaluation.backend=process"))
+    # The reference rollout runs on every backend (each worker drives its share in turn).
+    validate(make_cfg(*ADAPT, "task.rollout=one_at_a_time", "evaluation.backend=process"))
 
 
 def test_study_experiments_compose(make_cfg):

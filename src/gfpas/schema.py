@@ -24,7 +24,7 @@ from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
 from gfpas.models.builder import parameter_count
 from gfpas.models.space import SearchSpace
 from gfpas.search.reward import RewardConfig
-from gfpas.tasks.configs import TASK_CONFIGS, AdaptTaskConfig, Rollout, check_plain_name
+from gfpas.tasks.configs import TASK_CONFIGS, check_plain_name
 from gfpas.tracking.git import is_tracked
 
 # The configs the checkout ships: Hydra's primary config directory.
@@ -232,26 +232,9 @@ def validate(cfg: DictConfig) -> Config:
                 f"search_space={typed.model.search_space}"
             )
         spec.validate(typed.search_space)
-    _check_adapt_rollout(typed)
     if getattr(typed.task, "export_name", None) is not None:
         _check_export_name(typed.task.export_name, Path(typed.paths.root_dir))
     return typed
-
-
-def _check_adapt_rollout(typed: Config) -> None:
-    """Refuse task=adapt's one-at-a-time rollout with the process backend: each worker drives
-    its share of the population in lockstep, so the reference rollout asked for would not run."""
-    if (
-        isinstance(typed.task, AdaptTaskConfig)
-        and typed.task.rollout is Rollout.one_at_a_time
-        and typed.evaluation.backend in (Backend.process, Backend.ray)
-    ):
-        raise ValueError(
-            f"task.rollout=one_at_a_time is not allowed with evaluation.backend="
-            f"{typed.evaluation.backend.value}: that backend drives each worker's share of the "
-            "population in lockstep; for the one-at-a-time reference set "
-            "evaluation.backend=serial"
-        )
 
 
 def _check_export_name(name: str, root_dir: Path) -> None:

@@ -287,8 +287,8 @@ class AdaptTaskConfig:
     convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)
     stop_at_convergence: bool = True
     # lockstep: one batched forward per step for the population (evaluation.backend=process
-    # splits it across evaluation.workers processes); one_at_a_time: the reference, serial
-    # backend only (validation refuses it with process).
+    # or ray splits it across evaluation.workers); one_at_a_time: the reference, each policy
+    # driven in turn (on any backend, each worker its own share).
     rollout: Rollout = Rollout.lockstep
     scene_condition: str = "rain_night"
 
