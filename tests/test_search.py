@@ -23,7 +23,7 @@ from gfpas.search import grammar
 from gfpas.search.children import ChildTrainer, ChildTrainingConfig
 from gfpas.search.controller import Controller, ControllerConfig, Decoding, lstm_step
 from gfpas.search.evaluate import ChildEvaluator
-from gfpas.search.loop import mutate
+from gfpas.search.loop import Growth, _grow, mutate
 from gfpas.search.reward import RewardConfig, reward
 from gfpas.search.surrogate import SurrogateEvaluator
 from gfpas.search.tally import Tally
@@ -235,6 +235,22 @@ def test_growth_adds_a_layer_when_a_depth_converges(make_cfg):
     )
     assert any("grow to 2 layers" in d for d in result["decisions"])
     assert any("no better than the shallower best" in d for d in result["decisions"])
+
+
+@pytest.mark.parametrize("patience", [1, 2])
+def test_growth_stops_after_patience_depths_in_a_row_fail_to_beat_the_shallower_best(patience):
+    growth = Growth(start_depth=1, max_depth=6, window=1, tolerance=0.0, patience=patience)
+    extra = {"depth": 1, "history": [], "depth_best": [], "growing": True}
+    tally = Tally()
+    # Depth 1 scores -0.05, depth 2 -0.04 (better), depths 3 and 4 -0.06 (worse).
+    for best in (-0.05, -0.04, -0.06, -0.06):
+        if not extra["growing"]:
+            break
+        extra["history"] = [best]
+        _grow(extra, tally, growth, iteration=0)
+    # The rest of the budget goes to depth 2, the best; patience 2 tried depth 4 first.
+    assert extra == {**extra, "growing": False, "depth": 2}
+    assert extra["depth_best"] == [-0.05, -0.04, -0.06, -0.06][: 2 + patience]
 
 
 def test_random_search_uses_the_same_budget(make_cfg, store):

@@ -35,4 +35,5 @@ start_depth: 1
 max_depth: null
 window: 5
 tolerance: 1.0e-4
+patience: 1
 export_name: null

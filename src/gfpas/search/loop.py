@@ -57,6 +57,7 @@ class Growth:
     max_depth: int
     window: int
     tolerance: float
+    patience: int = 1
 
 
 def _best(history: list[float | None]) -> float:
@@ -247,15 +248,24 @@ def _grow(extra: dict, tally: Tally, growth: Growth, iteration: int) -> None:
     message = f"depth {depth} converged at iteration {iteration} with best reward {best_here:.5f}"
     best_depth = growth.start_depth + int(np.argmax(extra["depth_best"]))
     rest = f"stop growing; the rest of the budget at depth {best_depth}"
-    if best_here <= best_before + growth.tolerance:
+    improved = best_here > best_before + growth.tolerance
+    # Depths in a row that did not beat the shallower best (checkpoints from before
+    # `patience` lack the count: none).
+    stale = 0 if improved else extra.get("stale_depths", 0) + 1
+    extra["stale_depths"] = stale
+    if stale >= growth.patience:
         extra.update(growing=False, depth=best_depth, history=[])
-        tally.decide(f"{message}; no better than the shallower best {best_before:.5f}: {rest}")
+        tally.decide(
+            f"{message}; no better than the shallower best {best_before:.5f}"
+            f"{'' if stale == 1 else f' ({stale} depths in a row)'}: {rest}"
+        )
     elif depth >= growth.max_depth:
         extra.update(growing=False, history=[])
         tally.decide(f"{message}; the space allows no deeper network: {rest}")
     else:
         extra.update(depth=depth + 1, history=[])
-        tally.decide(f"{message}; grow to {depth + 1} layers")
+        worse = "" if improved else f" (no better than {best_before:.5f}: {stale} of {growth.patience})"
+        tally.decide(f"{message}{worse}; grow to {depth + 1} layers")
 
 
 def _random_child(

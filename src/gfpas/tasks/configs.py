@@ -225,13 +225,16 @@ class SearchTaskConfig:
     # best before them by no more than `tolerance`.
     window: int = 2
     tolerance: float = 1.0e-4
+    # Growth stops when this many depths in a row have not beaten the shallower depths' best
+    # (1: the paper's rule, stop at the first that does not).
+    patience: int = 1
     # The best child is written to conf/model/<export_name>.yaml under paths.root_dir; null
     # to skip. Never the name of a model the checkout ships (gfpas.schema.validate).
     export_name: str | None = None
 
     def __post_init__(self) -> None:
         self.strategy = Strategy(self.strategy)
-        for key in ("child_trainings", "max_iterations", "start_depth", "window"):
+        for key in ("child_trainings", "max_iterations", "start_depth", "window", "patience"):
             if getattr(self, key) < 1:
                 raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
         if self.max_depth is not None and self.max_depth < self.start_depth:

@@ -63,7 +63,7 @@ def run_strategy(cfg: DictConfig, evaluator: Evaluator, state_dir: Path) -> Tall
             GradientFreeOptimizer(optimizer_cfg),
             evaluator,
             Budget(task.child_trainings, task.max_iterations),
-            Growth(task.start_depth, max_depth, task.window, task.tolerance),
+            Growth(task.start_depth, max_depth, task.window, task.tolerance, task.patience),
             OmegaConf.to_object(task.locality),
             cfg.seed,
             Checkpointer(state_dir),
