@@ -264,7 +264,8 @@ def _grow(extra: dict, tally: Tally, growth: Growth, iteration: int) -> None:
         tally.decide(f"{message}; the space allows no deeper network: {rest}")
     else:
         extra.update(depth=depth + 1, history=[])
-        worse = "" if improved else f" (no better than {best_before:.5f}: {stale} of {growth.patience})"
+        worse = f" (no better than {best_before:.5f}: {stale} of {growth.patience})"
+        worse = "" if improved else worse
         tally.decide(f"{message}{worse}; grow to {depth + 1} layers")
 
 
