@@ -12,7 +12,14 @@ from omegaconf import OmegaConf
 from gfpas import schema, trained
 from gfpas.adapt.calibration import calibrated_scale
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, has_converged
-from gfpas.adapt.loop import AdaptPlan, adapt, episode_jobs
+from gfpas.adapt.loop import (
+    AdaptPlan,
+    AdaptStep,
+    AdaptStopped,
+    CentreDriven,
+    adapt,
+    episode_jobs,
+)
 from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
 from gfpas.adapt.rollouts import DrivingEvaluator, EnvPool, lockstep, one_at_a_time
 from gfpas.demonstrations import ensure_dataset
@@ -135,7 +142,10 @@ def test_the_centre_is_driven_every_iteration_and_decides_convergence(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2))
     rollouts = ScriptedBackend([20, 40, 97, 99])
     plan = AdaptPlan(("target",), 1, 2, 10, ConvergenceConfig(tolerance=5), True)
-    state, life = adapt(optimizer, 5, rollouts, plan, 0, Checkpointer(tmp_path))
+    records = []
+    state, life = adapt(
+        optimizer, 5, rollouts, plan, 0, Checkpointer(tmp_path), observe=records.append
+    )
     # The members scored 99 % from the start; the centre reached 97 % at iteration 2.
     assert life.centre_rewards == pytest.approx([20, 40, 97])
     assert life.at_convergence["iteration"] == 2 and state.iteration == 2
@@ -143,6 +153,22 @@ def test_the_centre_is_driven_every_iteration_and_decides_convergence(tmp_path):
     # Every episode counts: 2 iterations × 4 members + 3 centre evaluations × 2 episodes.
     assert life.counters.episodes == 8 + 6 and life.centre_counters.episodes == 6
     assert life.at_convergence["crashes"] == 4  # the centre's 20 % and 40 % episodes
+    # The loop's records, in order: each centre drive, each update (with its members'
+    # episodes), then the stop.
+    assert [type(r) for r in records] == [
+        CentreDriven,
+        AdaptStep,
+        CentreDriven,
+        AdaptStep,
+        CentreDriven,
+        AdaptStopped,
+    ]
+    centre = [r.reward_pct for r in records if isinstance(r, CentreDriven)]
+    assert centre == pytest.approx([20, 40, 97])
+    steps = [r for r in records if isinstance(r, AdaptStep)]
+    assert [r.info.iteration for r in steps] == [0, 1]
+    for step in steps:
+        np.testing.assert_allclose(step.member_rewards_pct, [99, 98, 99, 98])
     # The centre driven is the current iterate: the start, then each update's result.
     assert np.array_equal(rollouts.centre_weights[0], np.zeros(5))
     assert not np.array_equal(rollouts.centre_weights[1], rollouts.centre_weights[0])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import re
 from pathlib import Path
 
@@ -19,3 +20,68 @@ def test_the_module_map_matches_the_package():
     mapped = set(re.findall(r"^\| `([\w/]+\.py)` \|", page, flags=re.MULTILINE))
     assert sorted(modules - mapped) == [], "modules missing from docs/architecture.md"
     assert sorted(mapped - modules) == [], "docs/architecture.md names modules that are gone"
+
+
+def _gfpas_imports(path: Path) -> set[str]:
+    """The modules `path` imports (at any depth of its code, type-checking blocks included)."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+    return names
+
+
+# The layers below the tasks: they hand records to their caller and log nothing themselves.
+RECORDING_ONLY = ("es", "search", "adapt", "models", "driving")
+
+
+def test_only_tasks_and_report_talk_to_tracking():
+    package = ROOT / "src" / "gfpas"
+    offenders = {
+        str(path.relative_to(package)): sorted(
+            name
+            for name in _gfpas_imports(path)
+            if name.startswith(("gfpas.tracking", "mlflow")) or name == "mlflow"
+        )
+        for layer in RECORDING_ONLY
+        for path in (package / layer).rglob("*.py")
+    }
+    assert {k: v for k, v in offenders.items() if v} == {}
+
+
+def test_tracking_imports_none_of_the_engine_or_the_loops():
+    package = ROOT / "src" / "gfpas"
+    offenders = {
+        str(path.relative_to(package)): sorted(
+            name
+            for name in _gfpas_imports(path)
+            if name.startswith(("gfpas.es", "gfpas.search", "gfpas.adapt"))
+        )
+        for path in (package / "tracking").rglob("*.py")
+    }
+    assert {k: v for k, v in offenders.items() if v} == {}
+
+
+def test_every_metric_name_in_the_tasks_and_the_report_is_registered():
+    # log_metrics refuses a name METRICS lacks, so a task cannot log an unregistered metric;
+    # this holds the report (which only reads) and the tasks to the same table. Prefixes
+    # ("adapt/total_") and artifact paths ("search/trainings.json") are not names.
+    from gfpas.tracking.metrics import METRICS, STEP_AXES
+
+    package = ROOT / "src" / "gfpas"
+    named, unknown = 0, []
+    for layer in ("tasks", "report"):
+        for path in (package / layer).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if not (isinstance(node, ast.Constant) and isinstance(node.value, str)):
+                    continue
+                name = node.value
+                if re.fullmatch(r"[a-z_]+/[a-z0-9_]*[a-z0-9]", name) and (
+                    name.split("/")[0] in STEP_AXES
+                ):
+                    named += 1
+                    if name not in METRICS:
+                        unknown.append(f"{path.relative_to(package)}: {name}")
+    assert named > 50 and unknown == []

@@ -23,7 +23,7 @@ from gfpas.search import grammar
 from gfpas.search.children import ChildTrainer, ChildTrainingConfig
 from gfpas.search.controller import Controller, ControllerConfig, Decoding, lstm_step
 from gfpas.search.evaluate import ChildEvaluator
-from gfpas.search.loop import Growth, _grow, mutate
+from gfpas.search.loop import ChildUsed, Growth, SearchIteration, _grow, mutate
 from gfpas.search.reward import RewardConfig, reward
 from gfpas.search.surrogate import SurrogateEvaluator
 from gfpas.search.tally import Tally
@@ -330,7 +330,9 @@ def test_a_strided_1x1_convolution_child_trains(demos, tmp_path):
 STRATEGIES = ["es", "random", "evolution"]
 
 
-def surrogate_search(make_cfg, state_dir: Path, strategy: str, seed: int, budget: int) -> Tally:
+def surrogate_search(
+    make_cfg, state_dir: Path, strategy: str, seed: int, budget: int, observe=None
+) -> Tally:
     """A search at +experiment=search_small's settings, scored by the surrogate of `seed`."""
     cfg = make_cfg(
         "+experiment=search_small",
@@ -341,7 +343,9 @@ def surrogate_search(make_cfg, state_dir: Path, strategy: str, seed: int, budget
     )
     space = OmegaConf.to_object(cfg.search_space)
     evaluator = SurrogateEvaluator(space, OmegaConf.to_object(cfg.reward), seed)
-    return run_strategy(cfg, evaluator, state_dir)
+    if observe is None:
+        return run_strategy(cfg, evaluator, state_dir)
+    return run_strategy(cfg, evaluator, state_dir, observe=observe)
 
 
 @pytest.mark.parametrize("strategy", STRATEGIES)
@@ -415,6 +419,21 @@ def test_every_strategy_uses_exactly_its_budget_of_distinct_children(make_cfg, t
     assert {i["arch"] for i in tally.iterations if i["status"] == "trained"} <= {
         t["arch"] for t in tally.trainings
     }
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+def test_the_loops_hand_every_iteration_and_child_to_their_observer(make_cfg, tmp_path, strategy):
+    records = []
+    tally = surrogate_search(make_cfg, tmp_path, strategy, 0, budget=37, observe=records.append)
+    used = [r for r in records if isinstance(r, ChildUsed)]
+    assert [r.index for r in used] == list(range(1, 38))
+    assert [r.evaluation.key for r in used] == [t["key"] for t in tally.trainings]
+    steps = [r for r in records if isinstance(r, SearchIteration)]
+    # The ES's last, partial iteration is not told, so it has no record.
+    assert [(r.step, r.evaluation.arch) for r in steps] == [
+        (i["step"], i["arch"]) for i in tally.iterations
+    ]
+    assert all((r.es is not None) == (strategy == "es") for r in steps)
 
 
 @pytest.mark.parametrize("strategy", STRATEGIES)

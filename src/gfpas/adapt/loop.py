@@ -1,11 +1,14 @@
 """The adaptation loop: drive the centre policy, perturb its weights, drive every perturbed
 policy, tell the optimizer each one's reward %, count everything, checkpoint, until the centre
-converges or the budget is spent."""
+converges or the budget is spent.
+
+The loop names no metric: it hands records (`CentreDriven`, `AdaptStep`, `AdaptStopped`) to
+the caller's `observe`, and task=adapt turns them into MLflow metrics."""
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,10 +18,9 @@ from gfpas.adapt.rollouts import EpisodeJob
 from gfpas.es import loop as es_loop
 from gfpas.es.backends import EvaluationBackend
 from gfpas.es.checkpoint import Checkpointer
-from gfpas.es.engine import GradientFreeOptimizer, Population
+from gfpas.es.engine import GradientFreeOptimizer, Population, StepInfo
 from gfpas.es.loop import Evaluated
 from gfpas.es.state import ESState
-from gfpas.tracking.metrics import es_step_metrics, log_metrics
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +60,45 @@ class AdaptPlan:
     stop_at_convergence: bool
 
 
+@dataclass(frozen=True)
+class CentreDriven:
+    """The centre policy's drive at the top of iteration `iteration` (the iterate before that
+    iteration's update; iteration 0: the starting policy)."""
+
+    iteration: int
+    reward_pct: float
+    lifetime: Lifetime
+
+
+@dataclass(frozen=True)
+class AdaptStep:
+    """One update: the optimizer's state and step, the members' reward %, and the lifetime
+    after their episodes, whose `lifetime.episode_rewards[first_episode:]` are this step's."""
+
+    state: ESState
+    info: StepInfo
+    member_rewards_pct: np.ndarray
+    averaged_reward_pct: float
+    centre_step_rms: float
+    lifetime: Lifetime
+    first_episode: int
+
+
+@dataclass(frozen=True)
+class AdaptStopped:
+    """The run stopped; the last centre drive (after the budget) had no update of its own."""
+
+    state: ESState
+    lifetime: Lifetime
+
+
+AdaptRecord = CentreDriven | AdaptStep | AdaptStopped
+
+
+def _ignore(record: AdaptRecord) -> None:
+    pass
+
+
 def adapt(
     optimizer: GradientFreeOptimizer,
     dim: int,
@@ -66,6 +107,7 @@ def adapt(
     seed: int,
     checkpointer: Checkpointer,
     progress_every_s: float = 5.0,
+    observe: Callable[[AdaptRecord], None] = _ignore,
 ) -> tuple[ESState, Lifetime]:
     """Adapt until the centre converges or the iteration budget is spent.
 
@@ -76,9 +118,10 @@ def adapt(
 
     The optimizer's vector (`dim` numbers, starting at zero) is the policy's offset from its
     start in the parameterisation's units; `backend`'s chunk evaluator (a DrivingEvaluator)
-    turns a vector into weights and drives the episodes each member is given.
+    turns a vector into weights and drives the episodes each member is given. Every drive and
+    update is handed to `observe` as it happens (before the checkpoint that follows it).
     """
-    hooks = _AdaptHooks(backend, plan, seed)
+    hooks = _AdaptHooks(backend, plan, seed, observe)
 
     def drive_members(state: ESState, population: Population) -> Evaluated:
         jobs = [
@@ -107,9 +150,16 @@ class _AdaptHooks(es_loop.Hooks):
 
     desc = "adapt"
 
-    def __init__(self, backend: EvaluationBackend, plan: AdaptPlan, seed: int) -> None:
+    def __init__(
+        self,
+        backend: EvaluationBackend,
+        plan: AdaptPlan,
+        seed: int,
+        observe: Callable[[AdaptRecord], None],
+    ) -> None:
         self.backend = backend
         self.plan = plan
+        self.observe = observe
         self.total = plan.iterations
         self.centre = centre_jobs(seed, plan.reward_on, plan.centre_episodes)
         self.lifetime = Lifetime()
@@ -134,14 +184,7 @@ class _AdaptHooks(es_loop.Hooks):
         ):
             lifetime.at_convergence = lifetime.snapshot(state.iteration, state.wall_time_s)
             log.info("converged at iteration %d: %s", state.iteration, lifetime.at_convergence)
-        # The centre of iteration k is the iterate before update k (iteration 0: the start).
-        log_metrics(
-            {
-                "adapt/centre_reward_pct": self.centre_reward,
-                "adapt/centre_crashes": lifetime.centre_counters.crashes,
-            },
-            step=state.iteration,
-        )
+        self.observe(CentreDriven(state.iteration, self.centre_reward, lifetime))
         return self.plan.stop_at_convergence and lifetime.at_convergence is not None
 
     def after_step(self, state, info, evaluated, previous) -> bool:
@@ -149,29 +192,23 @@ class _AdaptHooks(es_loop.Hooks):
         for member in evaluated.payload:
             self.lifetime.add(member)
         values = evaluated.values
-        # Logged before the checkpoint: a kill in between re-logs these steps, equal values.
-        log_metrics(
-            {
-                **es_step_metrics(state, info),
-                "adapt/reward_pct": float(values.mean()),
-                "adapt/best_member_reward_pct": float(values.max()),
-                "adapt/averaged_reward_pct": averaged_reward(
+        self.observe(
+            AdaptStep(
+                state,
+                info,
+                member_rewards_pct=values,
+                averaged_reward_pct=averaged_reward(
                     self.lifetime.episode_rewards, self.plan.convergence.window
                 ),
-                "adapt/centre_step_rms": float(np.sqrt(np.mean((state.theta - previous) ** 2))),
-            },
-            step=info.iteration,
-        )
-        _log_counters(self.lifetime, state.wall_time_s, step=info.iteration)
-        for index in range(first, len(self.lifetime.episode_rewards)):
-            log_metrics(
-                {"adapt_episode/reward_pct": self.lifetime.episode_rewards[index]}, step=index
+                centre_step_rms=float(np.sqrt(np.mean((state.theta - previous) ** 2))),
+                lifetime=self.lifetime,
+                first_episode=first,
             )
+        )
         return False
 
     def on_stop(self, state: ESState) -> None:
-        # The last step (the final centre evaluation after the budget) has no update of its own.
-        _log_counters(self.lifetime, state.wall_time_s, step=state.iteration)
+        self.observe(AdaptStopped(state, self.lifetime))
 
     def progress_fields(self, state, info) -> dict:
         return {
@@ -179,19 +216,3 @@ class _AdaptHooks(es_loop.Hooks):
             "member_reward_pct": info.mean_value,
             "crashes": self.lifetime.counters.crashes,
         }
-
-
-def _log_counters(lifetime: Lifetime, wall_time_s: float, step: int) -> None:
-    counters = lifetime.counters
-    log_metrics(
-        {
-            "adapt/cumulative_crashes": counters.crashes,
-            "adapt/cumulative_lane_violations": counters.lane_violations,
-            "adapt/episodes": counters.episodes,
-            "adapt/env_steps": counters.steps,
-            "adapt/km": counters.km,
-            "adapt/driving_time_s": counters.driving_time_s,
-            "adapt/wall_time_s": wall_time_s,
-        },
-        step=step,
-    )

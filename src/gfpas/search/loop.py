@@ -14,6 +14,9 @@ random: children drawn uniformly from the same space (depth uniform in 1..max de
 
 evolution: regularised (aging) evolution (Real et al. 2019) over the decisions that make a
 child, its first population drawn as random search draws.
+
+The loops name no metric: each hands `SearchIteration` and `ChildUsed` records to the caller's
+`observe` (task=search logs them), and keeps what it saw in its `Tally`.
 """
 
 from __future__ import annotations
@@ -24,13 +27,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import mlflow
 import numpy as np
 
 from gfpas.atomic import atomic_write_text
 from gfpas.es import loop as es_loop
 from gfpas.es.checkpoint import Checkpointer
-from gfpas.es.engine import GradientFreeOptimizer, Population
+from gfpas.es.engine import GradientFreeOptimizer, Population, StepInfo
 from gfpas.es.loop import Evaluated
 from gfpas.es.state import ESState
 from gfpas.models.arch import ArchSpec
@@ -41,8 +43,6 @@ from gfpas.search.config import EvolutionConfig, LocalityConfig
 from gfpas.search.controller import Controller, Decoding
 from gfpas.search.evaluate import Evaluation, Evaluator
 from gfpas.search.tally import Tally
-from gfpas.tracking import tags as tag_names
-from gfpas.tracking.metrics import es_step_metrics, log_metrics
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,42 @@ class Growth:
     window: int
     tolerance: float
     patience: int = 1
+
+
+@dataclass(frozen=True)
+class SearchIteration:
+    """One ES iteration (its centre's child; `es`: the engine's state and step after the
+    update) or one random / evolution draw (the child drawn), with the tally after it."""
+
+    step: int
+    depth: int
+    evaluation: Evaluation
+    tally: Tally
+    es: tuple[ESState, StepInfo] | None = None
+
+
+@dataclass(frozen=True)
+class ChildUsed:
+    """A child new to this run, which used training number `index` of the budget (from 1)."""
+
+    index: int
+    evaluation: Evaluation
+    best_reward: float
+
+
+SearchRecord = SearchIteration | ChildUsed
+Observer = Callable[[SearchRecord], None]
+
+
+def _ignore(record: SearchRecord) -> None:
+    pass
+
+
+def _count(
+    tally: Tally, spec: ArchSpec, evaluation: Evaluation, step: int, observe: Observer
+) -> None:
+    if tally.record(spec, evaluation, step):
+        observe(ChildUsed(len(tally.trainings), evaluation, tally.best_reward))
 
 
 def _best(history: list[float | None]) -> float:
@@ -82,8 +118,9 @@ def es_search(
     seed: int,
     checkpointer: Checkpointer,
     progress_every_s: float,
+    observe: Observer = _ignore,
 ) -> Tally:
-    hooks = _SearchHooks(controller, evaluator, budget, growth, locality, seed)
+    hooks = _SearchHooks(controller, evaluator, budget, growth, locality, seed, observe)
     es_loop.run(
         optimizer,
         hooks.evaluate,
@@ -111,7 +148,9 @@ class _SearchHooks(es_loop.Hooks):
         growth: Growth,
         locality: LocalityConfig,
         seed: int,
+        observe: Observer,
     ) -> None:
+        self.observe = observe
         self.controller = controller
         self.evaluator = evaluator
         self.budget = budget
@@ -157,7 +196,7 @@ class _SearchHooks(es_loop.Hooks):
             state.theta, depth, seed=state.iteration
         )
         self.center = self.evaluator(self.center_spec)
-        tally.record(self.center_spec, self.center, state.iteration)
+        _count(tally, self.center_spec, self.center, state.iteration, self.observe)
         evaluations: list[Evaluation] = []
         self.changed = []
         # A member's perturbation changed its child if the centre decodes another child with
@@ -176,7 +215,7 @@ class _SearchHooks(es_loop.Hooks):
                 unperturbed[seed_j] = controller.decode_decisions(state.theta, depth, seed_j)[1]
             self.changed.append(grammar.changed_decisions(unperturbed[seed_j], made))
             evaluation = self.evaluator(spec)
-            tally.record(spec, evaluation, state.iteration)
+            _count(tally, spec, evaluation, state.iteration, self.observe)
             evaluations.append(evaluation)
         return Evaluated(np.array([e.reward for e in evaluations]), evaluations)
 
@@ -189,19 +228,6 @@ class _SearchHooks(es_loop.Hooks):
         extra["spread"] *= self.locality.factor if widen else 1.0 / self.locality.factor
         trained = [e.reward for e in [center, *evaluated.payload] if e.status == "trained"]
         history = [*extra["history"], max(trained) if trained else None]
-        log_metrics(
-            {
-                **es_step_metrics(state, info),
-                "search_iteration/reward": center.reward,
-                "search_iteration/r1": center.r1 if center.r1 is not None else float("nan"),
-                "search_iteration/r2": center.r2 if center.r2 is not None else float("nan"),
-                "search_iteration/depth": depth,
-                "search_iteration/best_reward": tally.best_reward,
-                "search_iteration/child_trainings": len(tally.trainings),
-                "search_iteration/cache_hits": tally.cache_hits,
-            },
-            step=info.iteration,
-        )
         tally.log_iteration(
             info.iteration,
             depth,
@@ -210,7 +236,7 @@ class _SearchHooks(es_loop.Hooks):
             changed_decisions=float(np.mean(changed)),
             one_or_two_changed=sum(1 <= n <= 2 for n in changed) / members,
         )
-        _set_arch_tag(self.center_spec)
+        self.observe(SearchIteration(info.iteration, depth, center, tally, es=(state, info)))
         extra.update(history=history)
         if len(tally.trainings) >= self.budget.child_trainings:
             tally.decide(
@@ -285,6 +311,7 @@ def random_search(
     seed: int,
     state_dir: Path,
     progress_every_s: float,
+    observe: Observer = _ignore,
 ) -> Tally:
     """One child per step. `budget.max_iterations` caps the draws, so a space where most
     children are penalised (never trained) still ends."""
@@ -303,6 +330,7 @@ def random_search(
         seed,
         state_dir / "random_state.json",
         progress_every_s,
+        observe,
     )
 
 
@@ -319,6 +347,7 @@ def _child_per_step(
     seed: int,
     path: Path,
     progress_every_s: float,
+    observe: Observer,
 ) -> Tally:
     """The loop of random search and evolution: propose a child, evaluate it, keep it."""
     if path.exists():
@@ -338,21 +367,12 @@ def _child_per_step(
         spec, decisions = propose(rng, population)
         evaluation = evaluator(spec)
         used = len(tally.trainings)
-        tally.record(spec, evaluation, step)
+        _count(tally, spec, evaluation, step, observe)
         if keep:
             population = [*population, {"decisions": decisions, "reward": evaluation.reward}]
             population = population[-keep:]
-        log_metrics(
-            {
-                "search_iteration/reward": evaluation.reward,
-                "search_iteration/depth": len(decisions),
-                "search_iteration/best_reward": tally.best_reward,
-                "search_iteration/child_trainings": len(tally.trainings),
-                "search_iteration/cache_hits": tally.cache_hits,
-            },
-            step=step,
-        )
         tally.log_iteration(step, len(decisions), evaluation)
+        observe(SearchIteration(step, len(decisions), evaluation, tally))
         step += 1
         # Saved after a step that used a new child, and at the end. A resumed search redoes
         # the steps since its checkpoint, with the same draws and from the child cache, so it
@@ -417,6 +437,7 @@ def evolution_search(
     seed: int,
     state_dir: Path,
     progress_every_s: float,
+    observe: Observer = _ignore,
 ) -> Tally:
     """Aging evolution, one child per step; `budget.max_iterations` caps the steps (penalised
     children and children found again included), as it caps random search's draws."""
@@ -439,9 +460,5 @@ def evolution_search(
         seed,
         state_dir / "evolution_state.json",
         progress_every_s,
+        observe,
     )
-
-
-def _set_arch_tag(spec: ArchSpec) -> None:
-    if mlflow.active_run() is not None:
-        mlflow.set_tag(tag_names.SEARCH_CURRENT_ARCH, spec.canonical())

@@ -1,5 +1,6 @@
 """What a search has seen so far, as plain JSON (it lives in the search's checkpoint): the
-children it trained in order of first use, cache hits, the best child, and its decisions."""
+children it trained in order of first use, cache hits, the best child, and its decisions. A
+data record: the loops hand what it counts to their observer, and the task logs it."""
 
 from __future__ import annotations
 
@@ -9,7 +10,6 @@ from typing import Any
 
 from gfpas.models.arch import ArchSpec
 from gfpas.search.evaluate import Evaluation
-from gfpas.tracking.metrics import log_metrics
 
 log = logging.getLogger(__name__)
 
@@ -44,21 +44,16 @@ class Tally:
     def best_reward(self) -> float:
         return self.best["reward"] if self.best else float("-inf")
 
-    def record(self, spec: ArchSpec, evaluation: Evaluation, step: int) -> None:
+    def record(self, spec: ArchSpec, evaluation: Evaluation, step: int) -> bool:
         """Count an evaluation; a child new to this run uses one of its budget of trainings
-        (whether it was trained now or found in the shared cache)."""
+        (whether it was trained now or found in the shared cache): then True."""
         self.cache_hits += int(evaluation.cache_hit)
         if evaluation.status == "trained" and evaluation.reward > self.best_reward:
             self.best = {**evaluation.to_json(), "spec": spec.to_dict(), "step": step}
         if evaluation.key is not None and all(t["key"] != evaluation.key for t in self.trainings):
             self.trainings.append(evaluation.to_json())
-            log_metrics(
-                {
-                    "search/training_reward": evaluation.reward,
-                    "search/training_best_reward": self.best_reward,
-                },
-                step=len(self.trainings),
-            )
+            return True
+        return False
 
     def log_iteration(
         self, step: int, depth: int, evaluation: Evaluation, **details: float

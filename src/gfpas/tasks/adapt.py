@@ -23,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from gfpas import trained
 from gfpas.adapt.calibration import calibrated_scale
 from gfpas.adapt.lifetime import Lifetime, averaged_reward
-from gfpas.adapt.loop import AdaptPlan, adapt
+from gfpas.adapt.loop import AdaptPlan, AdaptRecord, AdaptStep, AdaptStopped, CentreDriven, adapt
 from gfpas.adapt.policy import Parameterisation, PolicyFamily
 from gfpas.adapt.rollouts import DrivingEvaluator
 from gfpas.demonstrations import ensure_dataset
@@ -40,6 +40,7 @@ from gfpas.models.closed_loop import drive_policy
 from gfpas.models.data import DemoDataModule
 from gfpas.schema import model_spec
 from gfpas.tasks.configs import REWARD_DOMAINS, Init, Rollout
+from gfpas.tasks.step_metrics import es_step_metrics
 from gfpas.tracking import tags as tag_names
 from gfpas.tracking.logged import log_demonstrations, log_policy, version_tags
 from gfpas.tracking.metrics import log_metrics
@@ -191,6 +192,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                 cfg.seed,
                 checkpointer,
                 cfg.progress_every_s,
+                observe=log_adapt_record,
             )
         adapted = parameterisation.weights(state.theta)
         after = report(adapted)
@@ -225,6 +227,54 @@ def _calibration_frames(root: Path, count: int) -> np.ndarray:
     """`count` validation frames spread evenly over the split."""
     split = DemoSplit(root, "val")
     return np.stack([split[int(i)][0] for i in np.linspace(0, len(split) - 1, count).astype(int)])
+
+
+def log_adapt_record(record: AdaptRecord) -> None:
+    """The adaptation loop's records as metrics: the centre's drive at step = its iteration,
+    an update's at step = the update's iteration (lifetime counters included), each episode
+    at step = its index over the lifetime."""
+    if isinstance(record, CentreDriven):
+        log_metrics(
+            {
+                "adapt/centre_reward_pct": record.reward_pct,
+                "adapt/centre_crashes": record.lifetime.centre_counters.crashes,
+            },
+            step=record.iteration,
+        )
+    elif isinstance(record, AdaptStep):
+        rewards = record.member_rewards_pct
+        log_metrics(
+            {
+                **es_step_metrics(record.state, record.info),
+                "adapt/reward_pct": float(rewards.mean()),
+                "adapt/best_member_reward_pct": float(rewards.max()),
+                "adapt/averaged_reward_pct": record.averaged_reward_pct,
+                "adapt/centre_step_rms": record.centre_step_rms,
+            },
+            step=record.info.iteration,
+        )
+        _log_counters(record.lifetime, record.state.wall_time_s, step=record.info.iteration)
+        episode_rewards = record.lifetime.episode_rewards
+        for index in range(record.first_episode, len(episode_rewards)):
+            log_metrics({"adapt_episode/reward_pct": episode_rewards[index]}, step=index)
+    elif isinstance(record, AdaptStopped):
+        _log_counters(record.lifetime, record.state.wall_time_s, step=record.state.iteration)
+
+
+def _log_counters(lifetime: Lifetime, wall_time_s: float, step: int) -> None:
+    counters = lifetime.counters
+    log_metrics(
+        {
+            "adapt/cumulative_crashes": counters.crashes,
+            "adapt/cumulative_lane_violations": counters.lane_violations,
+            "adapt/episodes": counters.episodes,
+            "adapt/env_steps": counters.steps,
+            "adapt/km": counters.km,
+            "adapt/driving_time_s": counters.driving_time_s,
+            "adapt/wall_time_s": wall_time_s,
+        },
+        step=step,
+    )
 
 
 def _final_metrics(

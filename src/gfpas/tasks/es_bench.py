@@ -10,8 +10,9 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas.es import Checkpointer, GradientFreeOptimizer, make_backend, objectives, optimize
+from gfpas.tasks.step_metrics import es_step_metrics
 from gfpas.tracking import tags as tag_names
-from gfpas.tracking.metrics import es_step_metrics, log_metrics
+from gfpas.tracking.metrics import log_metrics
 from gfpas.tracking.params import config_hash
 from gfpas.tracking.run import tracked_run
 

@@ -30,10 +30,20 @@ from gfpas.search import grammar
 from gfpas.search.children import ChildTrainer, ChildTrainingConfig
 from gfpas.search.controller import Controller
 from gfpas.search.evaluate import ChildEvaluator, Evaluator
-from gfpas.search.loop import Budget, Growth, es_search, evolution_search, random_search
+from gfpas.search.loop import (
+    Budget,
+    ChildUsed,
+    Growth,
+    Observer,
+    SearchRecord,
+    es_search,
+    evolution_search,
+    random_search,
+)
 from gfpas.search.reward import RewardConfig
 from gfpas.search.tally import Tally
 from gfpas.tasks.configs import Strategy
+from gfpas.tasks.step_metrics import es_step_metrics
 from gfpas.tracking import tags as tag_names
 from gfpas.tracking.logged import log_demonstrations
 from gfpas.tracking.metrics import log_metrics
@@ -50,9 +60,47 @@ def export_model(tally: Tally, name: str, space: SearchSpace, root_dir: str, not
     return path
 
 
-def run_strategy(cfg: DictConfig, evaluator: Evaluator, state_dir: Path) -> Tally:
+def _ignore(record: SearchRecord) -> None:
+    pass
+
+
+def log_search_record(record: SearchRecord) -> None:
+    """The search loops' records as metrics: an iteration or draw at step = its index (es: with
+    the engine's `es/*` and the centre's child as a tag), a child at step = trainings used."""
+    if isinstance(record, ChildUsed):
+        log_metrics(
+            {
+                "search/training_reward": record.evaluation.reward,
+                "search/training_best_reward": record.best_reward,
+            },
+            step=record.index,
+        )
+        return
+    evaluation, tally = record.evaluation, record.tally
+    nan = float("nan")
+    log_metrics(
+        {
+            **(es_step_metrics(*record.es) if record.es is not None else {}),
+            "search_iteration/reward": evaluation.reward,
+            "search_iteration/r1": nan if evaluation.r1 is None else evaluation.r1,
+            "search_iteration/r2": nan if evaluation.r2 is None else evaluation.r2,
+            "search_iteration/depth": record.depth,
+            "search_iteration/best_reward": tally.best_reward,
+            "search_iteration/child_trainings": len(tally.trainings),
+            "search_iteration/cache_hits": tally.cache_hits,
+        },
+        step=record.step,
+    )
+    if record.es is not None and mlflow.active_run() is not None:
+        mlflow.set_tag(tag_names.SEARCH_CURRENT_ARCH, evaluation.arch)
+
+
+def run_strategy(
+    cfg: DictConfig, evaluator: Evaluator, state_dir: Path, observe: Observer = _ignore
+) -> Tally:
     """The search `cfg.task.strategy` names, scored by `evaluator` (trained children, or the
-    benchmark's surrogate), resuming from and checkpointing to `state_dir`."""
+    benchmark's surrogate), resuming from and checkpointing to `state_dir`; its records go to
+    `observe` (task=search: `log_search_record`)."""
     task = cfg.task
     space: SearchSpace = OmegaConf.to_object(cfg.search_space)
     max_depth = task.max_depth or grammar.max_depth(space)
@@ -68,12 +116,13 @@ def run_strategy(cfg: DictConfig, evaluator: Evaluator, state_dir: Path) -> Tall
             cfg.seed,
             Checkpointer(state_dir),
             cfg.progress_every_s,
+            observe,
         )
     # As many draws as the ES makes evaluations in its iterations (2K + 1 each).
     draws = Budget(task.child_trainings, task.max_iterations * (2 * cfg.optimizer.population + 1))
     if task.strategy is Strategy.random:
         return random_search(
-            space, evaluator, draws, max_depth, cfg.seed, state_dir, cfg.progress_every_s
+            space, evaluator, draws, max_depth, cfg.seed, state_dir, cfg.progress_every_s, observe
         )
     return evolution_search(
         space,
@@ -84,6 +133,7 @@ def run_strategy(cfg: DictConfig, evaluator: Evaluator, state_dir: Path) -> Tall
         cfg.seed,
         state_dir,
         cfg.progress_every_s,
+        observe,
     )
 
 
@@ -121,7 +171,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         trainer = ChildTrainer(
             root, stats, child_cfg, Path(cfg.paths.state_dir) / "search" / "children", cfg.seed
         )
-        tally = run_strategy(cfg, ChildEvaluator(trainer, reward_cfg), state_dir)
+        tally = run_strategy(
+            cfg, ChildEvaluator(trainer, reward_cfg), state_dir, observe=log_search_record
+        )
         result = _finish(cfg, tally, space, strategy, run_id)
     return result
 

@@ -4,13 +4,8 @@ from this table: `python -m gfpas.tracking.metrics > docs/metrics.md`)."""
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
 
 import mlflow
-
-if TYPE_CHECKING:  # names only: tracking runs none of the engine's code
-    from gfpas.es.engine import StepInfo
-    from gfpas.es.state import ESState
 
 METRICS: dict[str, str] = {
     # The gradient-free engine, per iteration (step = iteration index, from 0).
@@ -222,19 +217,6 @@ def log_metrics(values: Mapping[str, float], step: int | None = None) -> None:
             )
     if mlflow.active_run() is not None:
         mlflow.log_metrics({k: float(v) for k, v in values.items()}, step=step)
-
-
-def es_step_metrics(state: ESState, info: StepInfo) -> dict[str, float]:
-    return {
-        "es/mean_value": info.mean_value,
-        "es/max_value": info.max_value,
-        "es/best_value": info.best_value,
-        "es/gradient_norm": info.gradient_norm,
-        "es/step_size": info.step_size,
-        "es/perturbation_size": info.perturbation_size,
-        "es/evaluations": info.evaluations,
-        "es/wall_time_s": state.wall_time_s,
-    }
 
 
 def markdown_table() -> str:
