@@ -212,6 +212,35 @@ def test_a_tiny_search_improves_on_its_first_iterate(make_cfg, store, tmp_path):
     assert ArchSpec.from_dict(OmegaConf.to_container(exported)).canonical() == result["best_arch"]
 
 
+@pytest.mark.parametrize("backend", ["process", pytest.param("ray", marks=pytest.mark.slow)])
+def test_an_es_iterations_children_train_on_the_backends_workers(
+    make_cfg, store, monkeypatch, backend
+):
+    # Lightning's fit must not run in this process: the backend's workers (spawned processes
+    # or Ray actors, which this patch does not reach) train every child.
+    monkeypatch.setattr("lightning.Trainer.fit", lambda *a, **k: pytest.fail("trained here"))
+    overrides = [
+        *SEARCH,
+        "task.child_trainings=6",
+        f"evaluation.backend={backend}",
+        "evaluation.workers=2",
+    ]
+
+    def trainings(result) -> list[dict]:
+        path = store.download_artifacts(result["run_id"], "search/trainings.json")
+        return json.loads(Path(path).read_text())
+
+    first = run_task(make_cfg(*overrides))
+    # Exactly the budget, and each child's first use was a training, not a cache hit.
+    assert [t["cache_hit"] for t in trainings(first)] == [False] * 6
+    # Again from scratch (resume=false) on the same child cache: the same search, every child
+    # found in the cache.
+    again = run_task(make_cfg(*overrides, "resume=false"))
+    assert [t["cache_hit"] for t in trainings(again)] == [True] * 6
+    assert [t["key"] for t in trainings(again)] == [t["key"] for t in trainings(first)]
+    assert again["best_arch"] == first["best_arch"]
+
+
 def test_the_exported_model_is_usable_by_name(make_cfg, run_cli):
     overrides = ["task.child_trainings=2", "task.export_name=found", "tracking.enabled=false"]
     found = run_task(make_cfg(*SEARCH, *overrides))

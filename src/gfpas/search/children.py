@@ -123,7 +123,7 @@ class ChildTrainer:
             train_total=history.train_total,
             seconds=time.perf_counter() - started,
         )
-        self._write(record)
+        self.store(record)
         log.info(
             "child %s (%s parameters): R1 %.4f in %.1f s",
             record.arch,
@@ -133,7 +133,8 @@ class ChildTrainer:
         )
         return record, False
 
-    def _write(self, record: ChildRecord) -> None:
+    def store(self, record: ChildRecord) -> None:
+        """Write `record` to the cache (a child trained elsewhere: on a backend's worker)."""
         payload = record.to_json()
         stored = {"record": payload, "sha256": _checksum(payload)}
         atomic_write_text(self._path(record.key), json.dumps(stored))

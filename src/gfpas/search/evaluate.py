@@ -5,14 +5,17 @@ R = R1 − λ(R1)·R2 from its R1. The search loops call an :class:`Evaluator`; 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
+import numpy as np
+
+from gfpas.es.backends import EvaluationBackend
 from gfpas.models.arch import ArchSpec
 from gfpas.models.builder import ArchitectureError, parameter_count
 from gfpas.search import reward as rewards
-from gfpas.search.children import ChildTrainer
+from gfpas.search.children import ChildRecord, ChildTrainer
 from gfpas.search.reward import RewardConfig
 
 
@@ -35,14 +38,23 @@ class Evaluation:
 class Evaluator(Protocol):
     def __call__(self, spec: ArchSpec) -> Evaluation: ...
 
+    def budget_key(self, spec: ArchSpec) -> str | None:
+        """The key a child would count against the budget under (its cache key), or None for
+        a child that is penalised, not trained. Costs no training."""
+        ...
+
+    def prefetch(self, specs: Sequence[ArchSpec]) -> None:
+        """Get these children's R1 ready, all at once (in parallel where the evaluator can),
+        so that calls for them that follow answer at once; they must not be penalised."""
+        ...
+
 
 # A child's R1 → (R1, its key, whether it was known before: a cache hit).
 R1Source = Callable[[ArchSpec], tuple[float, str, bool]]
 
 
-def score(spec: ArchSpec, cfg: RewardConfig, r1_of: R1Source) -> Evaluation:
-    """The child's penalty if it collapses or is over the parameter budget (`r1_of` is not
-    called), else its reward from `r1_of`."""
+def penalty(spec: ArchSpec, cfg: RewardConfig) -> Evaluation | None:
+    """The child's penalty if it collapses or is over the parameter budget, else None."""
     arch = spec.canonical()
     try:
         r2 = parameter_count(spec)
@@ -52,17 +64,75 @@ def score(spec: ArchSpec, cfg: RewardConfig, r1_of: R1Source) -> Evaluation:
         return Evaluation(
             arch, "over_budget", rewards.budget_penalty(cfg, r2), None, r2, False, None
         )
+    return None
+
+
+def score(spec: ArchSpec, cfg: RewardConfig, r1_of: R1Source) -> Evaluation:
+    """The child's penalty if it collapses or is over the parameter budget (`r1_of` is not
+    called), else its reward from `r1_of`."""
+    penalised = penalty(spec, cfg)
+    if penalised is not None:
+        return penalised
     r1, key, hit = r1_of(spec)
-    return Evaluation(arch, "trained", rewards.reward(cfg, r1, r2), r1, r2, hit, key)
+    r2 = parameter_count(spec)
+    return Evaluation(spec.canonical(), "trained", rewards.reward(cfg, r1, r2), r1, r2, hit, key)
+
+
+class ChildTraining:
+    """A backend's chunk evaluator that trains children where the backend's workers run: one
+    ChildTrainer per worker (its arguments: the ChildTrainer's), one ArchSpec dict per
+    member; each child's record comes back (and is in the worker's cache too)."""
+
+    def __init__(self, *trainer_args: Any) -> None:
+        self.trainer = ChildTrainer(*trainer_args)
+
+    def __call__(self, candidates: np.ndarray, specs: list[dict]) -> list[dict]:
+        return [self.trainer.train(ArchSpec.from_dict(spec))[0].to_json() for spec in specs]
 
 
 class ChildEvaluator:
-    def __init__(self, trainer: ChildTrainer, cfg: RewardConfig) -> None:
+    """Children trained by `trainer` (in this process), or with `backend` (its chunk
+    evaluator a ChildTraining of the same trainer's arguments) when the loop prefetches a
+    population's children: its workers train them at once, and the calls that follow read the
+    cache."""
+
+    def __init__(
+        self, trainer: ChildTrainer, cfg: RewardConfig, backend: EvaluationBackend | None = None
+    ) -> None:
         self.trainer = trainer
         self.cfg = cfg
+        self.backend = backend
+        # Keys the backend trained for this run and no call has answered yet: not cache hits.
+        self.fresh: set[str] = set()
+
+    def budget_key(self, spec: ArchSpec) -> str | None:
+        return None if penalty(spec, self.cfg) is not None else self.trainer.key(spec)
+
+    def prefetch(self, specs: Sequence[ArchSpec]) -> None:
+        if self.backend is None:
+            return
+        todo = {
+            key: spec
+            for spec in specs
+            if (key := self.trainer.key(spec)) not in self.fresh
+            and self.trainer.cached(spec) is None
+        }
+        if not todo:
+            return
+        # The candidates are not the children's (a member is an ArchSpec): one row each.
+        trained = self.backend.evaluate_chunks(
+            np.zeros(1, np.float32), None, [spec.to_dict() for spec in todo.values()]
+        )
+        # Into this process's cache as well: a worker on another node has a cache of its own.
+        for record in trained:
+            self.trainer.store(ChildRecord(**record))
+            self.fresh.add(record["key"])
 
     def _train(self, spec: ArchSpec) -> tuple[float, str, bool]:
         record, hit = self.trainer.train(spec)
+        if record.key in self.fresh:
+            self.fresh.discard(record.key)
+            hit = False
         return record.r1, record.key, hit
 
     def __call__(self, spec: ArchSpec) -> Evaluation:

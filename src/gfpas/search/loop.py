@@ -195,29 +195,48 @@ class _SearchHooks(es_loop.Hooks):
         self.center_spec, center_made = controller.decode_decisions(
             state.theta, depth, seed=state.iteration
         )
+        # A member's perturbation changed its child if the centre decodes another child with
+        # the member's seed (greedy: the centre's child, whatever the seed).
+        unperturbed = {state.iteration: center_made}
+        members: list[tuple[ArchSpec, int]] = []
+        for j in range(len(population)):
+            seed_j = int(population.seeds[j]) if sampled else state.iteration
+            spec, made = controller.decode_decisions(population.candidate(j), depth, seed=seed_j)
+            if seed_j not in unperturbed:
+                unperturbed[seed_j] = controller.decode_decisions(state.theta, depth, seed_j)[1]
+            members.append((spec, grammar.changed_decisions(unperturbed[seed_j], made)))
+        # The children this pass will train, all at once where the evaluator has workers.
+        self.evaluator.prefetch(self._new_children([self.center_spec, *(s for s, _ in members)]))
         self.center = self.evaluator(self.center_spec)
         _count(tally, self.center_spec, self.center, state.iteration, self.observe)
         evaluations: list[Evaluation] = []
         self.changed = []
-        # A member's perturbation changed its child if the centre decodes another child with
-        # the member's seed (greedy: the centre's child, whatever the seed).
-        unperturbed = {state.iteration: center_made}
-        for j in range(len(population)):
+        for spec, changed in members:
             if len(tally.trainings) >= self.budget.child_trainings:
                 tally.decide(
                     f"stop in iteration {state.iteration}: {len(tally.trainings)} child "
                     f"trainings reach the budget of {self.budget.child_trainings}"
                 )
                 return None
-            seed_j = int(population.seeds[j]) if sampled else state.iteration
-            spec, made = controller.decode_decisions(population.candidate(j), depth, seed=seed_j)
-            if seed_j not in unperturbed:
-                unperturbed[seed_j] = controller.decode_decisions(state.theta, depth, seed_j)[1]
-            self.changed.append(grammar.changed_decisions(unperturbed[seed_j], made))
+            self.changed.append(changed)
             evaluation = self.evaluator(spec)
             _count(tally, spec, evaluation, state.iteration, self.observe)
             evaluations.append(evaluation)
         return Evaluated(np.array([e.reward for e in evaluations]), evaluations)
+
+    def _new_children(self, specs: list[ArchSpec]) -> list[ArchSpec]:
+        """The children new to this run that the pass over `specs` (the centre's first) uses
+        before the budget stops it, as that pass counts them: the centre always, a member only
+        while the budget is not used up; penalised and known children use none."""
+        known = {training["key"] for training in self.tally.trainings}
+        new: dict[str, ArchSpec] = {}
+        for index, spec in enumerate(specs):
+            if index > 0 and len(known) + len(new) >= self.budget.child_trainings:
+                break
+            key = self.evaluator.budget_key(spec)
+            if key is not None and key not in known:
+                new.setdefault(key, spec)
+        return list(new.values())
 
     def after_step(self, state, info, evaluated, previous) -> bool:
         extra, tally, center, changed = self.extra_state, self.tally, self.center, self.changed

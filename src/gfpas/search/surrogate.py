@@ -20,13 +20,14 @@ trained children (:func:`gfpas.search.evaluate.score`).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from gfpas.models.arch import ArchSpec
 from gfpas.models.space import SearchSpace
 from gfpas.search import grammar
-from gfpas.search.evaluate import Evaluation, score
+from gfpas.search.evaluate import Evaluation, penalty, score
 from gfpas.search.reward import RewardConfig
 
 # Fourier features per slot function and for the joint function.
@@ -96,6 +97,12 @@ class SurrogateEvaluator:
         hit = key in self.seen
         self.seen.add(key)
         return -self.loss(spec), key, hit
+
+    def budget_key(self, spec: ArchSpec) -> str | None:
+        return None if penalty(spec, self.cfg) is not None else spec.digest()
+
+    def prefetch(self, specs: Sequence[ArchSpec]) -> None:
+        """Nothing to get ready: the surrogate answers at once."""
 
     def __call__(self, spec: ArchSpec) -> Evaluation:
         return score(spec, self.cfg, self._r1)

@@ -10,8 +10,10 @@ config (conf/model/<export_name>.yaml under paths.root_dir).
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
+from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +21,7 @@ import mlflow
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas.demonstrations import ensure_dataset
+from gfpas.es.backends import make_backend
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.config import OptimizerConfig
 from gfpas.es.engine import GradientFreeOptimizer
@@ -29,7 +32,7 @@ from gfpas.models.space import SearchSpace
 from gfpas.search import grammar
 from gfpas.search.children import ChildTrainer, ChildTrainingConfig
 from gfpas.search.controller import Controller
-from gfpas.search.evaluate import ChildEvaluator, Evaluator
+from gfpas.search.evaluate import ChildEvaluator, ChildTraining, Evaluator
 from gfpas.search.loop import (
     Budget,
     ChildUsed,
@@ -168,14 +171,32 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         # Children train on train and are scored on val; the test split stays unused.
         log_demonstrations(root, ("train", "val"))
         stats = channel_statistics(DemoDataModule(root).splits["train"], seed=cfg.seed)
-        trainer = ChildTrainer(
-            root, stats, child_cfg, Path(cfg.paths.state_dir) / "search" / "children", cfg.seed
-        )
-        tally = run_strategy(
-            cfg, ChildEvaluator(trainer, reward_cfg), state_dir, observe=log_search_record
-        )
+        cache_dir = Path(cfg.paths.state_dir) / "search" / "children"
+        trainer_args = (root, stats, child_cfg, cache_dir, cfg.seed)
+        trainer = ChildTrainer(*trainer_args)
+        with _child_backend(cfg, functools.partial(ChildTraining, *trainer_args)) as backend:
+            evaluator = ChildEvaluator(trainer, reward_cfg, backend)
+            tally = run_strategy(cfg, evaluator, state_dir, observe=log_search_record)
         result = _finish(cfg, tally, space, strategy, run_id)
     return result
+
+
+def _child_backend(cfg: DictConfig, setup: functools.partial) -> AbstractContextManager:
+    """Where an ES iteration's new children train: `evaluation.backend`'s workers, all of the
+    iteration's at once; serial: one after another in this process (no backend). Random
+    search and evolution propose one child at a time, so they train in this process."""
+    backend = cfg.evaluation.backend.value
+    if backend == "serial":
+        return nullcontext(None)
+    if cfg.task.strategy is not Strategy.es:
+        log.info(
+            "evaluation.backend=%s: task.strategy=%s proposes one child at a time, so its "
+            "children train in this process",
+            backend,
+            cfg.task.strategy,
+        )
+        return nullcontext(None)
+    return make_backend(backend, cfg.evaluation.workers, cfg.evaluation.ray_address, setup)
 
 
 def _finish(
