@@ -212,9 +212,17 @@ def test_a_tiny_search_improves_on_its_first_iterate(make_cfg, store, tmp_path):
     assert ArchSpec.from_dict(OmegaConf.to_container(exported)).canonical() == result["best_arch"]
 
 
-@pytest.mark.parametrize("backend", ["process", pytest.param("ray", marks=pytest.mark.slow)])
-def test_an_es_iterations_children_train_on_the_backends_workers(
-    make_cfg, store, monkeypatch, backend
+@pytest.mark.parametrize(
+    ("strategy", "backend"),
+    [
+        ("es", "process"),
+        ("random", "process"),
+        ("evolution", "process"),
+        pytest.param("es", "ray", marks=pytest.mark.slow),
+    ],
+)
+def test_the_searchs_children_train_on_the_backends_workers(
+    make_cfg, store, monkeypatch, strategy, backend
 ):
     # Lightning's fit must not run in this process: the backend's workers (spawned processes
     # or Ray actors, which this patch does not reach) train every child.
@@ -222,6 +230,7 @@ def test_an_es_iterations_children_train_on_the_backends_workers(
     overrides = [
         *SEARCH,
         "task.child_trainings=6",
+        f"task.strategy={strategy}",
         f"evaluation.backend={backend}",
         "evaluation.workers=2",
     ]
@@ -463,6 +472,51 @@ def test_the_loops_hand_every_iteration_and_child_to_their_observer(make_cfg, tm
         (i["step"], i["arch"]) for i in tally.iterations
     ]
     assert all((r.es is not None) == (strategy == "es") for r in steps)
+
+
+class Prefetching(SurrogateEvaluator):
+    """The surrogate, recording each prefetch and each new trainable child it was asked for
+    without a prefetch first."""
+
+    def __init__(self, *args) -> None:
+        super().__init__(*args)
+        self.prefetched: list[list[str]] = []
+        self.not_prefetched = 0
+
+    def prefetch(self, specs) -> None:
+        self.prefetched.append([self.budget_key(spec) for spec in specs])
+
+    def __call__(self, spec):
+        key = self.budget_key(spec)
+        fetched = any(key in keys for keys in self.prefetched)
+        self.not_prefetched += key is not None and key not in self.seen and not fetched
+        return super().__call__(spec)
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+def test_drawing_ahead_changes_nothing_the_search_decides(make_cfg, tmp_path, strategy):
+    overrides = [
+        "+experiment=search_small",
+        f"task.strategy={strategy}",
+        "task.child_trainings=45",
+        "task.max_iterations=1000",
+        "seed=3",
+    ]
+    cfg = make_cfg(*overrides)
+    space, reward_cfg = OmegaConf.to_object(cfg.search_space), OmegaConf.to_object(cfg.reward)
+    plain = run_strategy(cfg, SurrogateEvaluator(space, reward_cfg, 3), tmp_path / "plain")
+    # With workers (evaluation.backend=process; run_strategy starts none, the task does) the
+    # loops draw ahead and prefetch.
+    ahead = Prefetching(space, reward_cfg, 3)
+    parallel = make_cfg(*overrides, "evaluation.backend=process")
+    assert run_strategy(parallel, ahead, tmp_path / "ahead").to_json() == plain.to_json()
+    # Every new child was prefetched, several at a time (evolution: only those of its random
+    # first population, 20 draws, most of them penalised in this space).
+    if strategy != "evolution":
+        assert ahead.not_prefetched == 0 and max(map(len, ahead.prefetched)) > 1
+    else:
+        assert sum(map(len, ahead.prefetched)) > 0
+        assert 0 < ahead.not_prefetched < len(plain.trainings)
 
 
 @pytest.mark.parametrize("strategy", STRATEGIES)

@@ -331,9 +331,12 @@ def random_search(
     state_dir: Path,
     progress_every_s: float,
     observe: Observer = _ignore,
+    lookahead: int = 1,
 ) -> Tally:
     """One child per step. `budget.max_iterations` caps the draws, so a space where most
-    children are penalised (never trained) still ends."""
+    children are penalised (never trained) still ends. `lookahead` > 1: the next that many
+    draws are made ahead and their new children prefetched (trained at once on the
+    evaluator's workers); the search decides as with 1."""
 
     def propose(
         rng: np.random.Generator, population: list[dict]
@@ -344,6 +347,7 @@ def random_search(
         "random search",
         propose,
         0,
+        lambda population: lookahead,
         evaluator,
         budget,
         seed,
@@ -355,12 +359,15 @@ def random_search(
 
 # (rng, population: the `keep` latest {"decisions", "reward"}, oldest first) → the next child.
 Proposal = Callable[[np.random.Generator, list[dict]], tuple[ArchSpec, grammar.Decisions]]
+# population → how many of the next proposals depend on no result yet (may be drawn ahead).
+Ahead = Callable[[list[dict]], int]
 
 
 def _child_per_step(
     name: str,
     propose: Proposal,
     keep: int,
+    ahead: Ahead,
     evaluator: Evaluator,
     budget: Budget,
     seed: int,
@@ -368,7 +375,8 @@ def _child_per_step(
     progress_every_s: float,
     observe: Observer,
 ) -> Tally:
-    """The loop of random search and evolution: propose a child, evaluate it, keep it."""
+    """The loop of random search and evolution: propose a child, evaluate it, keep it; the
+    proposals `ahead` allows are drawn ahead and their new children prefetched."""
     if path.exists():
         saved = json.loads(path.read_text())
     else:
@@ -382,7 +390,12 @@ def _child_per_step(
     progress = ProgressLine(
         budget.child_trainings, name, every_s=progress_every_s, start=len(tally.trainings)
     )
+    drawn_ahead = step  # the steps before this one were prefetched
     while len(tally.trainings) < budget.child_trainings and step < budget.max_iterations:
+        if step >= drawn_ahead:
+            drawn_ahead = step + _prefetch_ahead(
+                propose, rng, population, ahead(population), evaluator, budget, step, tally
+            )
         spec, decisions = propose(rng, population)
         evaluation = evaluator(spec)
         used = len(tally.trainings)
@@ -408,6 +421,40 @@ def _child_per_step(
             atomic_write_text(path, json.dumps(saved))
         progress.update(len(tally.trainings), best=tally.best_reward)
     return tally
+
+
+def _prefetch_ahead(
+    propose: Proposal,
+    rng: np.random.Generator,
+    population: list[dict],
+    count: int,
+    evaluator: Evaluator,
+    budget: Budget,
+    step: int,
+    tally: Tally,
+) -> int:
+    """Draw the next `count` proposals (on a copy of the generator: the loop draws them again,
+    the same) as the loop will reach them within its budget and draw cap, and prefetch the new
+    children among them. Returns how many were drawn (0 for `count` < 2: nothing to gain)."""
+    if count < 2:
+        return 0
+    copy = np.random.Generator(np.random.PCG64())
+    copy.bit_generator.state = rng.bit_generator.state
+    known = {training["key"] for training in tally.trainings}
+    new: dict[str, ArchSpec] = {}
+    drawn = 0
+    while (
+        drawn < count
+        and step + drawn < budget.max_iterations
+        and len(known) + len(new) < budget.child_trainings
+    ):
+        spec, _ = propose(copy, population)
+        key = evaluator.budget_key(spec)
+        if key is not None and key not in known:
+            new.setdefault(key, spec)
+        drawn += 1
+    evaluator.prefetch(list(new.values()))
+    return drawn
 
 
 def mutate(
@@ -457,9 +504,12 @@ def evolution_search(
     state_dir: Path,
     progress_every_s: float,
     observe: Observer = _ignore,
+    lookahead: int = 1,
 ) -> Tally:
     """Aging evolution, one child per step; `budget.max_iterations` caps the steps (penalised
-    children and children found again included), as it caps random search's draws."""
+    children and children found again included), as it caps random search's draws. The first
+    population's random draws depend on no result: up to `lookahead` of them are drawn ahead
+    and prefetched, as random search's are; each mutation waits for the children before it."""
 
     def propose(
         rng: np.random.Generator, population: list[dict]
@@ -474,6 +524,7 @@ def evolution_search(
         "evolution",
         propose,
         cfg.population,
+        lambda population: min(lookahead, cfg.population - len(population)),
         evaluator,
         budget,
         seed,

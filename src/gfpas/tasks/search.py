@@ -122,10 +122,22 @@ def run_strategy(
             observe,
         )
     # As many draws as the ES makes evaluations in its iterations (2K + 1 each).
-    draws = Budget(task.child_trainings, task.max_iterations * (2 * cfg.optimizer.population + 1))
+    per_iteration = 2 * cfg.optimizer.population + 1
+    draws = Budget(task.child_trainings, task.max_iterations * per_iteration)
+    # With workers, as many draws made ahead (and their children trained at once) as an ES
+    # iteration trains at most; serial: none, nothing would run at once.
+    lookahead = 1 if cfg.evaluation.backend.value == "serial" else per_iteration
     if task.strategy is Strategy.random:
         return random_search(
-            space, evaluator, draws, max_depth, cfg.seed, state_dir, cfg.progress_every_s, observe
+            space,
+            evaluator,
+            draws,
+            max_depth,
+            cfg.seed,
+            state_dir,
+            cfg.progress_every_s,
+            observe,
+            lookahead,
         )
     return evolution_search(
         space,
@@ -137,6 +149,7 @@ def run_strategy(
         state_dir,
         cfg.progress_every_s,
         observe,
+        lookahead,
     )
 
 
@@ -182,19 +195,11 @@ def run(cfg: DictConfig) -> dict[str, Any]:
 
 
 def _child_backend(cfg: DictConfig, setup: functools.partial) -> AbstractContextManager:
-    """Where an ES iteration's new children train: `evaluation.backend`'s workers, all of the
-    iteration's at once; serial: one after another in this process (no backend). Random
-    search and evolution propose one child at a time, so they train in this process."""
+    """Where children train: on `evaluation.backend`'s workers, the new children of an ES
+    iteration (or of random search's next draws, or evolution's first population) at once;
+    serial: one after another in this process (no backend)."""
     backend = cfg.evaluation.backend.value
     if backend == "serial":
-        return nullcontext(None)
-    if cfg.task.strategy is not Strategy.es:
-        log.info(
-            "evaluation.backend=%s: task.strategy=%s proposes one child at a time, so its "
-            "children train in this process",
-            backend,
-            cfg.task.strategy,
-        )
         return nullcontext(None)
     return make_backend(backend, cfg.evaluation.workers, cfg.evaluation.ray_address, setup)
 
