@@ -58,7 +58,8 @@ def search_config(*overrides: str) -> DictConfig:
 
 def search(cfg: DictConfig, budget: int) -> tuple[np.ndarray, Tally]:
     """The run's tally, and its best reward after each of its first `budget` distinct
-    children (the last value carried on if the strategy stopped early)."""
+    children (the last value carried on if the strategy stopped early; -inf before the
+    first)."""
     space = OmegaConf.to_object(cfg.search_space)
     evaluator = SurrogateEvaluator(
         space, OmegaConf.to_object(cfg.reward), cfg.seed + SURROGATE_SEED_OFFSET
@@ -67,7 +68,9 @@ def search(cfg: DictConfig, budget: int) -> tuple[np.ndarray, Tally]:
         tally = run_strategy(cfg, evaluator, Path(state_dir))
     rewards = [t["reward"] for t in tally.trainings]
     curve = np.maximum.accumulate(np.asarray(rewards, dtype=float))
-    return np.concatenate([curve, np.full(budget - curve.size, curve[-1])])[:budget], tally
+    # A search that trained no child (every child it met penalised) has no best: -inf.
+    last = curve[-1] if curve.size else -np.inf
+    return np.concatenate([curve, np.full(budget - curve.size, last)])[:budget], tally
 
 
 def locality(optimizer: str, depths: tuple[int, ...], centres: int) -> list[str]:
