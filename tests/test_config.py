@@ -310,3 +310,27 @@ def test_multirun_flag_may_stand_anywhere():
     argv = ["task=es_bench", "-m", "optimizer=laplace,gaussian"]
     assert _multirun_flag_last(argv) == ["task=es_bench", "optimizer=laplace,gaussian", "-m"]
     assert _multirun_flag_last(["+experiment=x", "-m"]) == ["+experiment=x", "-m"]
+
+
+def test_a_device_that_is_not_one_fails_at_composition(make_cfg):
+    assert make_cfg().device.value == "auto"
+    with pytest.raises(ConfigCompositionException) as error:
+        make_cfg("device=tpu")
+    assert "device" in str(error.value.__cause__)
+    assert "auto, cpu, cuda" in str(error.value.__cause__).replace("'", "")
+
+
+def test_the_device_resolves_to_what_torch_sees(monkeypatch):
+    import torch
+
+    from gfpas.device import lightning_accelerator, torch_device
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert torch_device("auto") == torch_device("cpu") == "cpu"
+    assert lightning_accelerator("auto") == "cpu"
+    # Asking for a GPU where there is none names the key and the way out.
+    with pytest.raises(ValueError, match=r"device='cuda' is not allowed here.*device=auto"):
+        lightning_accelerator("cuda")
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert torch_device("auto") == "cuda" and lightning_accelerator("auto") == "gpu"
+    assert torch_device("cpu") == "cpu" and lightning_accelerator("cpu") == "cpu"

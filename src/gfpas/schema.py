@@ -37,6 +37,14 @@ class Backend(str, Enum):
     ray = "ray"
 
 
+class Device(str, Enum):
+    """Where torch runs (gfpas.device): a GPU when torch sees one, the CPU, or a GPU."""
+
+    auto = "auto"
+    cpu = "cpu"
+    cuda = "cuda"
+
+
 @dataclass
 class PathsConfig:
     # Resolved by the `gfpas.project_root` resolver: GFPAS_ROOT, else the source checkout.
@@ -157,6 +165,10 @@ class Config:
     search_space: SearchSpace = MISSING
     reward: RewardConfig = MISSING
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    # Where BC, the search's children and adaptation's batched forward passes run; cuda
+    # fails at the task's start when torch sees no GPU. Not part of any identity: a run may
+    # resume on another device (float results then differ in the last bits).
+    device: Device = Device.auto
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     paths: PathsConfig = field(default_factory=PathsConfig)
     seed: int = 0

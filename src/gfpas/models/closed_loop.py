@@ -34,8 +34,10 @@ def network_policy(model: BehaviouralCloning) -> Policy:
     model.eval()
 
     def act(observation: np.ndarray, env: DriveEnv) -> np.ndarray:
+        # On the model's device (a GPU after a training there), the action back on the CPU.
+        frame = torch.from_numpy(np.ascontiguousarray(observation))[None].to(model.device)
         with torch.no_grad():
-            return model(torch.from_numpy(np.ascontiguousarray(observation))[None])[0].numpy()
+            return model(frame)[0].cpu().numpy()
 
     return act
 

@@ -55,7 +55,10 @@ class ChildTrainer:
         cfg: ChildTrainingConfig,
         cache_dir: Path,
         seed: int,
+        accelerator: str = "auto",
     ) -> None:
+        # `accelerator`: Lightning's (gfpas.device); not part of a child's cache key.
+        self.accelerator = accelerator
         self.data_root = Path(data_root)
         self.channel_stats = channel_stats
         self.cfg = cfg
@@ -104,7 +107,7 @@ class ChildTrainer:
         history = LossHistory()
         trainer = L.Trainer(
             max_epochs=self.cfg.epochs,
-            accelerator="auto",
+            accelerator=self.accelerator,
             devices=1,
             logger=False,
             callbacks=[history],

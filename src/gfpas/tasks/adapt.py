@@ -68,7 +68,10 @@ def registered_policy_name(cfg: DictConfig) -> str:
 def initial_policy(cfg: DictConfig) -> BehaviouralCloning:
     if cfg.task.init is Init.demo:
         checkpoint = trained.ensure_trained(trained.as_bc_config(cfg))
-        return load_policy_checkpoint(checkpoint, trained.retrain_remedy(checkpoint.parent))
+        # Adaptation runs on the CPU, wherever the policy was trained (gfpas.device).
+        return load_policy_checkpoint(
+            checkpoint, trained.retrain_remedy(checkpoint.parent), map_location="cpu"
+        )
     torch.manual_seed(cfg.seed)
     spec = model_spec(cfg.model)
     return BehaviouralCloning(spec.to_dict(), RANDOM_INIT_MEAN, RANDOM_INIT_STD)

@@ -17,6 +17,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas.demonstrations import ensure_dataset
+from gfpas.device import lightning_accelerator
 from gfpas.driving.dataset import episode_seed
 from gfpas.models.balance import BalanceConfig
 from gfpas.models.builder import parameter_count
@@ -70,11 +71,16 @@ def drive(model: BehaviouralCloning, domain: dict, episodes: int, seed: int) -> 
 
 
 def _trainer(
-    max_epochs: int, state_dir: Path, history: EpochMetrics, seed: int, verbose: bool
+    max_epochs: int,
+    state_dir: Path,
+    history: EpochMetrics,
+    seed: int,
+    verbose: bool,
+    accelerator: str,
 ) -> L.Trainer:
     return L.Trainer(
         max_epochs=max_epochs,
-        accelerator="auto",
+        accelerator=accelerator,
         devices=1,
         logger=False,
         callbacks=[
@@ -126,7 +132,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         last = state_dir / "last.ckpt"
         if last.exists():
             log.info("resuming behavioural cloning from %s", last)
-        trainer = _trainer(task.epochs, state_dir, history, cfg.seed, cfg.verbose)
+        accelerator = lightning_accelerator(cfg.device.value)
+        trainer = _trainer(task.epochs, state_dir, history, cfg.seed, cfg.verbose, accelerator)
         trainer.fit(
             model, datamodule=data, ckpt_path=last if last.exists() else None, weights_only=True
         )
@@ -169,6 +176,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                 history,
                 cfg.seed,
                 cfg.verbose,
+                accelerator,
             )
             trainer.fit(model, datamodule=data, ckpt_path=last, weights_only=True)
         tested = trainer.test(model, datamodule=data, verbose=False)[0]

@@ -21,6 +21,7 @@ import mlflow
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas.demonstrations import ensure_dataset
+from gfpas.device import lightning_accelerator
 from gfpas.es.backends import make_backend
 from gfpas.es.checkpoint import Checkpointer
 from gfpas.es.config import OptimizerConfig
@@ -185,7 +186,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         log_demonstrations(root, ("train", "val"))
         stats = channel_statistics(DemoDataModule(root).splits["train"], seed=cfg.seed)
         cache_dir = Path(cfg.paths.state_dir) / "search" / "children"
-        trainer_args = (root, stats, child_cfg, cache_dir, cfg.seed)
+        accelerator = lightning_accelerator(cfg.device.value)
+        trainer_args = (root, stats, child_cfg, cache_dir, cfg.seed, accelerator)
         trainer = ChildTrainer(*trainer_args)
         with _child_backend(cfg, functools.partial(ChildTraining, *trainer_args)) as backend:
             evaluator = ChildEvaluator(trainer, reward_cfg, backend)
