@@ -186,7 +186,7 @@ def test_two_searches_writing_one_child_record_never_collide(tmp_path):
     def write(search: ChildTrainer) -> None:
         try:
             for _ in range(200):
-                search._write(record)
+                search.store(record)
         except BaseException as error:
             errors.append(error)
 
