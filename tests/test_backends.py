@@ -127,7 +127,7 @@ def test_the_search_is_unchanged_by_the_backend(make_cfg):
 
 
 def test_only_the_population_tasks_read_the_backend():
-    # The README says which tasks evaluation.backend affects: these two, no other.
+    # The README says which tasks evaluation.backend affects: these three, no other.
     tasks = Path(gfpas.tasks.__file__).parent
     readers = {p.stem for p in tasks.glob("*.py") if "cfg.evaluation" in p.read_text()}
-    assert readers == {"es_bench", "adapt"}
+    assert readers == {"es_bench", "adapt", "search"}
