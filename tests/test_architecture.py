@@ -33,35 +33,26 @@ def _gfpas_imports(path: Path) -> set[str]:
     return names
 
 
-# The layers below the tasks: they hand records to their caller and log nothing themselves.
-RECORDING_ONLY = ("es", "search", "adapt", "models", "driving")
+def _importing(layers: tuple[str, ...], forbidden: tuple[str, ...]) -> dict[str, list[str]]:
+    """Per module of `layers` (packages under src/gfpas), the `forbidden` modules it imports."""
+    package = ROOT / "src" / "gfpas"
+    found = {}
+    for layer in layers:
+        for path in (package / layer).rglob("*.py"):
+            names = sorted(name for name in _gfpas_imports(path) if name.startswith(forbidden))
+            if names:
+                found[str(path.relative_to(package))] = names
+    return found
 
 
 def test_only_tasks_and_report_talk_to_tracking():
-    package = ROOT / "src" / "gfpas"
-    offenders = {
-        str(path.relative_to(package)): sorted(
-            name
-            for name in _gfpas_imports(path)
-            if name.startswith(("gfpas.tracking", "mlflow")) or name == "mlflow"
-        )
-        for layer in RECORDING_ONLY
-        for path in (package / layer).rglob("*.py")
-    }
-    assert {k: v for k, v in offenders.items() if v} == {}
+    # The layers below the tasks hand records to their caller and log nothing themselves.
+    below = ("es", "search", "adapt", "models", "driving")
+    assert _importing(below, ("gfpas.tracking", "mlflow")) == {}
 
 
 def test_tracking_imports_none_of_the_engine_or_the_loops():
-    package = ROOT / "src" / "gfpas"
-    offenders = {
-        str(path.relative_to(package)): sorted(
-            name
-            for name in _gfpas_imports(path)
-            if name.startswith(("gfpas.es", "gfpas.search", "gfpas.adapt"))
-        )
-        for path in (package / "tracking").rglob("*.py")
-    }
-    assert {k: v for k, v in offenders.items() if v} == {}
+    assert _importing(("tracking",), ("gfpas.es", "gfpas.search", "gfpas.adapt")) == {}
 
 
 def test_every_metric_name_in_the_tasks_and_the_report_is_registered():
