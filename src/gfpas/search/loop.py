@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -206,7 +206,10 @@ class _SearchHooks(es_loop.Hooks):
                 unperturbed[seed_j] = controller.decode_decisions(state.theta, depth, seed_j)[1]
             members.append((spec, grammar.changed_decisions(unperturbed[seed_j], made)))
         # The children this pass will train, all at once where the evaluator has workers.
-        self.evaluator.prefetch(self._new_children([self.center_spec, *(s for s, _ in members)]))
+        specs = [self.center_spec, *(spec for spec, _ in members)]
+        self.evaluator.prefetch(
+            _new_within_budget(specs, tally, self.evaluator, self.budget, centre_free=True)
+        )
         self.center = self.evaluator(self.center_spec)
         _count(tally, self.center_spec, self.center, state.iteration, self.observe)
         evaluations: list[Evaluation] = []
@@ -223,20 +226,6 @@ class _SearchHooks(es_loop.Hooks):
             _count(tally, spec, evaluation, state.iteration, self.observe)
             evaluations.append(evaluation)
         return Evaluated(np.array([e.reward for e in evaluations]), evaluations)
-
-    def _new_children(self, specs: list[ArchSpec]) -> list[ArchSpec]:
-        """The children new to this run that the pass over `specs` (the centre's first) uses
-        before the budget stops it, as that pass counts them: the centre always, a member only
-        while the budget is not used up; penalised and known children use none."""
-        known = {training["key"] for training in self.tally.trainings}
-        new: dict[str, ArchSpec] = {}
-        for index, spec in enumerate(specs):
-            if index > 0 and len(known) + len(new) >= self.budget.child_trainings:
-                break
-            key = self.evaluator.budget_key(spec)
-            if key is not None and key not in known:
-                new.setdefault(key, spec)
-        return list(new.values())
 
     def after_step(self, state, info, evaluated, previous) -> bool:
         extra, tally, center, changed = self.extra_state, self.tally, self.center, self.changed
@@ -440,21 +429,32 @@ def _prefetch_ahead(
         return 0
     copy = np.random.Generator(np.random.PCG64())
     copy.bit_generator.state = rng.bit_generator.state
+    drawn = min(count, budget.max_iterations - step)
+    proposals = (propose(copy, population)[0] for _ in range(drawn))
+    evaluator.prefetch(_new_within_budget(proposals, tally, evaluator, budget))
+    return drawn
+
+
+def _new_within_budget(
+    specs: Iterable[ArchSpec],
+    tally: Tally,
+    evaluator: Evaluator,
+    budget: Budget,
+    centre_free: bool = False,
+) -> list[ArchSpec]:
+    """The children new to this run that a pass over `specs` uses before the budget stops
+    it, counted as the loops count them: a child is reached only while budget is left (the
+    first always, with `centre_free`: the ES scores its centre whatever the budget);
+    penalised and already-used children use none."""
     known = {training["key"] for training in tally.trainings}
     new: dict[str, ArchSpec] = {}
-    drawn = 0
-    while (
-        drawn < count
-        and step + drawn < budget.max_iterations
-        and len(known) + len(new) < budget.child_trainings
-    ):
-        spec, _ = propose(copy, population)
+    for index, spec in enumerate(specs):
+        if (index > 0 or not centre_free) and len(known) + len(new) >= budget.child_trainings:
+            break
         key = evaluator.budget_key(spec)
         if key is not None and key not in known:
             new.setdefault(key, spec)
-        drawn += 1
-    evaluator.prefetch(list(new.values()))
-    return drawn
+    return list(new.values())
 
 
 def mutate(
