@@ -1,5 +1,5 @@
-"""Where torch runs: the `device` config key (auto | cpu | cuda), for behavioural cloning, the
-search's child trainings and adaptation's batched forward passes."""
+"""Where torch trains: the `device` config key (auto | cpu | cuda), for behavioural cloning
+and the search's child trainings. Adaptation stays on the CPU (docs/cluster.md)."""
 
 from __future__ import annotations
 

@@ -85,8 +85,8 @@ SearchRecord = SearchIteration | ChildUsed
 Observer = Callable[[SearchRecord], None]
 
 
-def _ignore(record: SearchRecord) -> None:
-    pass
+def ignore_records(record: SearchRecord) -> None:
+    """An observer that keeps nothing (benchmarks, tests)."""
 
 
 def _count(
@@ -118,7 +118,7 @@ def es_search(
     seed: int,
     checkpointer: Checkpointer,
     progress_every_s: float,
-    observe: Observer = _ignore,
+    observe: Observer = ignore_records,
 ) -> Tally:
     hooks = _SearchHooks(controller, evaluator, budget, growth, locality, seed, observe)
     es_loop.run(
@@ -319,7 +319,7 @@ def random_search(
     seed: int,
     state_dir: Path,
     progress_every_s: float,
-    observe: Observer = _ignore,
+    observe: Observer = ignore_records,
     lookahead: int = 1,
 ) -> Tally:
     """One child per step. `budget.max_iterations` caps the draws, so a space where most
@@ -503,7 +503,7 @@ def evolution_search(
     seed: int,
     state_dir: Path,
     progress_every_s: float,
-    observe: Observer = _ignore,
+    observe: Observer = ignore_records,
     lookahead: int = 1,
 ) -> Tally:
     """Aging evolution, one child per step; `budget.max_iterations` caps the steps (penalised

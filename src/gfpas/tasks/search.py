@@ -42,6 +42,7 @@ from gfpas.search.loop import (
     SearchRecord,
     es_search,
     evolution_search,
+    ignore_records,
     random_search,
 )
 from gfpas.search.reward import RewardConfig
@@ -62,10 +63,6 @@ def export_model(tally: Tally, name: str, space: SearchSpace, root_dir: str, not
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(spec.to_model_yaml(name, search_space=space.name, note=note))
     return path
-
-
-def _ignore(record: SearchRecord) -> None:
-    pass
 
 
 def log_search_record(record: SearchRecord) -> None:
@@ -100,7 +97,7 @@ def log_search_record(record: SearchRecord) -> None:
 
 
 def run_strategy(
-    cfg: DictConfig, evaluator: Evaluator, state_dir: Path, observe: Observer = _ignore
+    cfg: DictConfig, evaluator: Evaluator, state_dir: Path, observe: Observer = ignore_records
 ) -> Tally:
     """The search `cfg.task.strategy` names, scored by `evaluator` (trained children, or the
     benchmark's surrogate), resuming from and checkpointing to `state_dir`; its records go to
