@@ -5,6 +5,7 @@ PY := $(VENV)/bin/python
 # The CPU wheel that lies on these machines' disk; an unpinned torch pulls a CUDA build of GBs.
 TORCH_VERSION := 2.13.0
 PRESET ?= quick
+NETWORKS ?= searched
 export SDL_VIDEODRIVER ?= offscreen
 
 .DEFAULT_GOAL := help
@@ -22,8 +23,8 @@ $(VENV)/.installed: pyproject.toml
 
 install: $(VENV)/.installed ## Create .venv with torch (CPU) and gfpas + dev tools
 
-reproduce-tables: install ## The paper's study end to end + report in docs/report/$(PRESET) (PRESET=smoke|quick|paper)
-	$(PY) -m gfpas.pipeline --preset $(PRESET)
+reproduce-tables: install ## The paper's study end to end + report in docs/report/$(PRESET) (PRESET=smoke|quick|paper, NETWORKS=searched|shipped)
+	$(PY) -m gfpas.pipeline --preset $(PRESET) --networks $(NETWORKS)
 
 run: reproduce-tables ## Alias of reproduce-tables
 

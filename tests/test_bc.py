@@ -171,3 +171,44 @@ def test_a_cosine_schedule_decays_the_rate_to_zero_over_all_epochs_and_resumes(m
         *TINY, "task.epochs=2", "task.lr_schedule=constant", "task.balance.share=0.3"
     )
     assert trained.state_dir_of(cfg) != trained.state_dir_of(constant)
+
+
+def test_augmentation_redraws_the_scene_within_its_ranges_and_leaves_the_gauge():
+    from gfpas.models.augment import AugmentConfig, augment_frames
+
+    frames = torch.full((64, 3, 66, 200), 100.0)
+    frames[:, :, -3:, :50] = 255.0  # the lit gauge
+    torch.manual_seed(0)
+    ranges = {"gain": 0.35, "contrast": 0.0, "tint": 0.0, "noise": 0.0}
+    out = augment_frames(frames, ranges, keep_bottom_rows=3)
+    assert torch.equal(out[:, :, -3:], frames[:, :, -3:])
+    # A flat frame under gain alone: one brightness per frame, within exp(±0.35) of 100.
+    scene = out[:, :, :-3]
+    per_frame = scene.amax(dim=(1, 2, 3))
+    assert torch.equal(per_frame, scene.amin(dim=(1, 2, 3)))
+    assert per_frame.min() >= 100 * np.exp(-0.35) - 1e-3
+    assert per_frame.max() <= 100 * np.exp(0.35) + 1e-3
+    assert per_frame.std() > 5  # frames differ
+    # The same seed redraws the same frames (a resumed epoch augments as the first run did).
+    torch.manual_seed(0)
+    assert torch.equal(augment_frames(frames, ranges, keep_bottom_rows=3), out)
+    assert not AugmentConfig().enabled and AugmentConfig(noise=2.0).enabled
+    with pytest.raises(ValueError, match=r"^task.augment.gain=3.0 is not allowed: must be in"):
+        AugmentConfig(gain=3.0)
+
+
+def test_an_augmented_training_augments_training_batches_only(make_cfg, store):
+    from gfpas.models.cloning import load_policy_checkpoint
+
+    augment = ["task.augment.gain=0.35", "task.augment.noise=4"]
+    cfg = make_cfg(*TINY, "task.epochs=1", *augment)
+    result = run_task(cfg)
+    model = load_policy_checkpoint(Path(result["checkpoint"]), "retrain")
+    assert model.hparams.augment == {"gain": 0.35, "contrast": 0.0, "tint": 0.0, "noise": 4.0}
+    frames = torch.randint(0, 255, (4, 66, 200, 3), dtype=torch.uint8)
+    model.eval()
+    with torch.no_grad():
+        # Driving and validation see the frames as they are; training batches are redrawn.
+        assert torch.equal(model(frames), model(frames))
+        assert not torch.equal(model(frames, augmented=True), model(frames))
+    assert trained.state_dir_of(cfg) != trained.state_dir_of(make_cfg(*TINY, "task.epochs=1"))

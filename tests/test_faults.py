@@ -453,7 +453,8 @@ def test_a_name_that_becomes_a_path_must_be_plain(make_cfg, key, value, task):
 
 def test_an_export_never_takes_a_shipped_models_name(make_cfg, tmp_path):
     shipped = CONF_DIR / "model" / "tiny.yaml"
-    with pytest.raises(ValueError, match=r"would shadow the shipped model=tiny .*still load"):
+    shadowed = r"would shadow the shipped model=tiny .*loading the export instead"
+    with pytest.raises(ValueError, match=shadowed):
         validate(make_cfg(*SEARCH, "task.export_name=tiny"))
     # With the project root at the checkout, the export would overwrite the shipped file.
     at_checkout = make_cfg(*SEARCH, "task.export_name=tiny")
@@ -469,6 +470,25 @@ def test_an_export_never_takes_a_shipped_models_name(make_cfg, tmp_path):
         study = make_cfg(*overrides)
         study.paths.root_dir = str(CONF_DIR.parent)
         validate(study)
+
+
+def test_a_project_roots_export_is_loaded_before_the_checkouts_of_that_name(run_cli, tmp_path):
+    # `make reproduce-tables` run in the checkout leaves its exports there (untracked); a study
+    # under another project root exports its own under the same names and must load those.
+    name = f"export_probe_{os.getpid()}"
+    layer = {"filter_height": 3, "filter_width": 3, "stride_height": 1, "stride_width": 1,
+             "max_pool": 1, "dropout_keep": 1.0}  # fmt: skip
+    mine = ArchSpec.from_dict({"conv": [{**layer, "filters": 16}], "fc": [], "outputs": 3})
+    theirs = ArchSpec.from_dict({"conv": [{**layer, "filters": 32}], "fc": [], "outputs": 3})
+    at_checkout = CONF_DIR / "model" / f"{name}.yaml"
+    (tmp_path / "conf" / "model").mkdir(parents=True)
+    (tmp_path / "conf" / "model" / f"{name}.yaml").write_text(mine.to_model_yaml(name, "paper"))
+    at_checkout.write_text(theirs.to_model_yaml(name, "paper"))
+    try:
+        lines = run_cli("task=describe", f"model={name}").stdout.splitlines()
+    finally:
+        at_checkout.unlink()
+    assert f"model={name}  {mine.canonical()}" in lines, lines
 
 
 # --- worker processes die with the process that started them ---------------------------------

@@ -12,7 +12,7 @@ import cv2
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
-from gfpas.pipeline import STAGES
+from gfpas.pipeline import stages
 from gfpas.report import figures
 from gfpas.report.runs import metric_history, resume_chain
 from gfpas.report.table import Table, fmt, latex_escape
@@ -78,9 +78,15 @@ def test_the_smoke_pipeline_reports_every_table_and_plot(tmp_path):
     assert (out / "tables.tex").read_text().count(r"\begin{tabular}") == len(TITLES)
     # The pipeline timed each stage into the report's directory (what the README points to).
     timings = (out / "timings.md").read_text()
-    assert timings.count(" | done |") == len(STAGES) and "Total:" in timings
-    # The searched architectures were exported as model configs.
+    assert timings.count(" | done |") == len(stages()) and "Total:" in timings
+    # The searched architectures were exported as model configs, and they are the small and
+    # large networks of the tables (the paper's flow), as the report says.
     assert (tmp_path / "conf" / "model" / "searched_small_es.yaml").exists()
+    for net in ("small", "large"):
+        row = next(line for line in table2.splitlines() if line.startswith(f"| {net} |"))
+        assert f"model=searched_{net}_es (exported by search run `" in row, row
+    table3 = report.split("### Table 3")[1].split("###")[0]
+    assert "large = model=searched_large_es (exported by search run `" in table3
 
     # In the store, as the UI shows it: every experiment opens on its runs table, described;
     # the report is the artifacts of a report run; the study's policies are registered models.
@@ -97,9 +103,13 @@ def test_the_smoke_pipeline_reports_every_table_and_plot(tmp_path):
     logged = {a.path for a in store.list_artifacts(report_run.info.run_id, "report")}
     assert {f"report/{name}" for name in ("report.md", "tables.tex", *PLOTS)} <= logged
     registered = {m.name for m in store.search_registered_models()}
-    assert {"bojarski-bc", "small-bc", "large-bc", "large-adapted-T", "large-adapted-S+T"} <= (
-        registered
-    )
+    assert {
+        "bojarski-bc",
+        "searched_small_es-bc",
+        "searched_large_es-bc",
+        "searched_large_es-adapted-T",
+        "searched_large_es-adapted-S+T",
+    } <= registered
 
 
 def test_a_finished_stage_is_reused_not_rerun(run_cli, store):

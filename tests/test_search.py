@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
@@ -250,9 +251,13 @@ def test_the_searchs_children_train_on_the_backends_workers(
     assert again["best_arch"] == first["best_arch"]
 
 
-def test_the_exported_model_is_usable_by_name(make_cfg, run_cli):
-    overrides = ["task.child_trainings=2", "task.export_name=found", "tracking.enabled=false"]
+def test_the_exported_model_is_usable_by_name(make_cfg, run_cli, tmp_path):
+    overrides = ["task.child_trainings=2", "task.export_name=found", "tracking.enabled=false",
+                 "task.export_paper_network=small"]  # fmt: skip
     found = run_task(make_cfg(*SEARCH, *overrides))
+    # It says which of the paper's networks it is in the report.
+    exported = yaml.safe_load((tmp_path / "conf" / "model" / "found.yaml").read_text())
+    assert exported["paper_network"] == "small"
     # A new process loads it by name: the search's best child, with its parameter count.
     lines = run_cli("task=describe", "model=found", "search_space=tiny").stdout.splitlines()
     assert f"model=found  {found['best_arch']}" in lines

@@ -8,6 +8,8 @@ defaults:
 
 task:
   export_name: searched_large_${task.strategy}
+  # The report's "large" network (Table 2's row and the four-case study's).
+  export_paper_network: large
 tracking:
   experiment: search_large
   description: >-

@@ -9,6 +9,8 @@ defaults:
 
 task:
   export_name: searched_small_${task.strategy}
+  # The report's "small" network (Table 2's row).
+  export_paper_network: small
 reward:
   param_budget: 252241
 tracking:

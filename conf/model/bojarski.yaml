@@ -50,3 +50,4 @@ fc:
 - units: 10
   dropout_keep: 1.0
 outputs: 3
+paper_network: bojarski

@@ -41,3 +41,4 @@ fc:
 - units: 64
   dropout_keep: 1.0
 outputs: 3
+paper_network: large

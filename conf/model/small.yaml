@@ -36,3 +36,4 @@ fc:
 - units: 128
   dropout_keep: 1.0
 outputs: 3
+paper_network: small

@@ -27,3 +27,11 @@ balance:
   label: brake
   threshold: 0.5
   share: 0.2
+# Photometric augmentation (off): each training frame redrawn with a random brightness (gain),
+# contrast and colour cast (tint), bounds on natural logs, and Gaussian pixel noise (0-255);
+# e.g. gain=0.35 contrast=0.3 tint=0.1 noise=4. Measured on small: no better (docs/models.md).
+augment:
+  gain: 0.0
+  contrast: 0.0
+  tint: 0.0
+  noise: 0.0

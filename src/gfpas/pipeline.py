@@ -6,7 +6,7 @@ stage killed half-way resumes from its checkpoints. The report is always made an
 whatever the store holds now. Prints what ran, what was reused, and the
 time each stage took.
 
-    python -m gfpas.pipeline --preset smoke [override ...]
+    python -m gfpas.pipeline --preset smoke [--networks searched|shipped] [override ...]
 
 The time of each stage is written to docs/report/<preset>/timings.md under the project root
 after every stage (the README quotes no timings of its own: this file is the measurement).
@@ -26,30 +26,54 @@ from gfpas.atomic import atomic_write_text
 from gfpas.tracking.git import git_commit
 from gfpas.tracking.store import project_root
 
-# (what it is, the arguments after `python -m gfpas`)
-STAGES: list[tuple[str, list[str]]] = [
-    ("demonstrations (source train/val, target test)", ["task=collect"]),
-    ("behavioural cloning, Table 2", ["task=bc", "model=bojarski,small,large", "-m"]),
-    (
-        "closed-loop evaluation of the BC policies in the source and the target, Table 2",
-        ["task=evaluate", "model=bojarski,small,large", "domain=source,target", "-m"],
-    ),
-    (
-        "small-network search and random baseline",
-        ["+experiment=search_small", "task.strategy=es,random", "-m"],
-    ),
-    ("large-network search", ["+experiment=search_large"]),
-    ("noise ablation, Fig. 3b", ["+experiment=noise_ablation", "-m"]),
-    ("four-case adaptation study, Table 3", ["+experiment=four_case", "-m"]),
-    ("adaptation reward settings, Tables 4-5", ["+experiment=adapt_settings", "-m"]),
-    ("report", ["task=report"]),
-]
+# The configs that are the paper's small and large networks: the two searches' exports (the
+# paper's flow: its small and large networks are the searched ones), or the shipped stand-ins.
+NETWORKS = {
+    "searched": {"small": "searched_small_es", "large": "searched_large_es"},
+    "shipped": {"small": "small", "large": "large"},
+}
+
+
+def stages(networks: str = "searched") -> list[tuple[str, list[str]]]:
+    """The study's stages, each as (what it is, the arguments after `python -m gfpas`): the
+    searches first, so that with `networks=searched` behavioural cloning (Table 2) and the
+    adaptation studies (Tables 3-5) use the networks they exported."""
+    small, large = NETWORKS[networks]["small"], NETWORKS[networks]["large"]
+    models = f"bojarski,{small},{large}"
+    return [
+        ("demonstrations (source train/val, target test)", ["task=collect"]),
+        (
+            "small-network search and random baseline",
+            ["+experiment=search_small", "task.strategy=es,random", "-m"],
+        ),
+        ("large-network search", ["+experiment=search_large"]),
+        ("behavioural cloning, Table 2", ["task=bc", f"model={models}", "-m"]),
+        (
+            "closed-loop evaluation of the BC policies in the source and the target, Table 2",
+            ["task=evaluate", f"model={models}", "domain=source,target", "-m"],
+        ),
+        ("noise ablation, Fig. 3b", ["+experiment=noise_ablation", "-m"]),
+        (
+            "four-case adaptation study, Table 3",
+            ["+experiment=four_case", f"model=bojarski,{large}", "-m"],
+        ),
+        (
+            "adaptation reward settings, Tables 4-5",
+            ["+experiment=adapt_settings", f"model={large}", "-m"],
+        ),
+        ("report", ["task=report"]),
+    ]
+
+
 # Stages whose finished runs stand for a rerun with the same config; the report does not.
 NOT_REUSED = {"report"}
 
 
-def write_timings(path: Path, preset: str, rows: list[tuple[str, str, float, str]]) -> None:
-    """The stages timed so far, as markdown: what ran, its command, seconds, outcome."""
+def write_timings(
+    path: Path, preset: str, rows: list[tuple[str, str, float, str]], total: int
+) -> None:
+    """The stages timed so far (of `total`), as markdown: what ran, its command, seconds,
+    outcome."""
     commit, dirty = git_commit()
     lines = [
         f"# Stage timings — preset `{preset}`",
@@ -67,7 +91,7 @@ def write_timings(path: Path, preset: str, rows: list[tuple[str, str, float, str
             for what, command, seconds, outcome in rows
         ),
         "",
-        f"Total: {sum(r[2] for r in rows) / 60:.1f} min over {len(rows)} of {len(STAGES)} stages.",
+        f"Total: {sum(r[2] for r in rows) / 60:.1f} min over {len(rows)} of {total} stages.",
         "",
     ]
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -77,12 +101,20 @@ def write_timings(path: Path, preset: str, rows: list[tuple[str, str, float, str
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="quick", choices=["smoke", "quick", "paper"])
+    parser.add_argument(
+        "--networks",
+        default="searched",
+        choices=sorted(NETWORKS),
+        help="the paper's small and large networks: the searches' exports (searched) or the "
+        "shipped stand-ins conf/model/small.yaml and large.yaml (shipped)",
+    )
     parser.add_argument("overrides", nargs="*", help="extra overrides for every stage")
     args = parser.parse_args(argv)
     started = time.perf_counter()
     timings = Path(project_root()) / "docs" / "report" / args.preset / "timings.md"
     rows: list[tuple[str, str, float, str]] = []
-    for number, (what, stage) in enumerate(STAGES, 1):
+    study = stages(args.networks)
+    for number, (what, stage) in enumerate(study, 1):
         reuse = "false" if what in NOT_REUSED else "true"
         command = [
             sys.executable,
@@ -93,12 +125,12 @@ def main(argv: list[str] | None = None) -> int:
             f"reuse_finished={reuse}",
             *args.overrides,
         ]
-        print(f"[{number}/{len(STAGES)}] {what}: {' '.join(command[2:])}", flush=True)
+        print(f"[{number}/{len(study)}] {what}: {' '.join(command[2:])}", flush=True)
         t0 = time.perf_counter()
         result = subprocess.run(command)
         outcome = "done" if result.returncode == 0 else f"failed (exit code {result.returncode})"
         rows.append((what, " ".join(command[2:]), time.perf_counter() - t0, outcome))
-        write_timings(timings, args.preset, rows)
+        write_timings(timings, args.preset, rows, len(study))
         if result.returncode != 0:
             print(
                 f"stage {number} ({what}) failed with exit code {result.returncode}; "
@@ -106,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
             return result.returncode
-        print(f"[{number}/{len(STAGES)}] done in {time.perf_counter() - t0:.0f} s", flush=True)
+        print(f"[{number}/{len(study)}] done in {time.perf_counter() - t0:.0f} s", flush=True)
     print(
         f"reproduce-tables ({args.preset}) done in {(time.perf_counter() - started) / 60:.1f} min",
         flush=True,

@@ -24,7 +24,7 @@ from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
 from gfpas.models.builder import parameter_count
 from gfpas.models.space import SearchSpace
 from gfpas.search.reward import RewardConfig
-from gfpas.tasks.configs import TASK_CONFIGS, check_plain_name
+from gfpas.tasks.configs import TASK_CONFIGS, check_paper_network, check_plain_name
 from gfpas.tracking.git import is_tracked
 
 # The configs the checkout ships: Hydra's primary config directory.
@@ -129,8 +129,14 @@ class ModelConfig:
     conv: list[ConvLayer] = field(default_factory=list)
     fc: list[FcLayer] = field(default_factory=list)
     outputs: int = 3
+    # The paper's network this model is in the report (Table 2's rows, the four-case study's
+    # "large"): bojarski, small or large; null for none of them.
+    paper_network: str | None = None
+    # The search run that exported this config; null: written by hand (the shipped stand-ins).
+    searched_by: str | None = None
 
     def __post_init__(self) -> None:
+        check_paper_network("model.paper_network", self.paper_network)
         # The head alone would train a linear map of the pixels, not the network asked for.
         if not self.conv and not self.fc:
             raise ValueError(
@@ -250,36 +256,24 @@ def validate(cfg: DictConfig) -> Config:
 
 
 def _check_export_name(name: str, root_dir: Path) -> None:
-    """Refuse an export that would overwrite a shipped model config, or not be what
-    `model=<name>` loads.
+    """Refuse an export that would overwrite or shadow a shipped model config.
 
     A search writes `<root_dir>/conf/model/<name>.yaml`. With root_dir at the checkout that is
     the shipped configs' own folder: writing a name git tracks would overwrite a shipped file
     (an earlier export there, untracked, may be rewritten). Elsewhere it lands in a folder
-    that Hydra searches after the checkout's, so a config of that name in the checkout would
-    be the one `model=<name>` loads.
+    that Hydra searches before the checkout's (hydra_plugins/gfpas_searchpath), where it would
+    stand in for the shipped config of that name.
     """
     shipped = CONF_DIR / "model" / f"{name}.yaml"
-    if not shipped.exists():
+    if not (shipped.exists() and is_tracked(shipped)):
         return
     at_checkout = root_dir.resolve() == CONF_DIR.parent
-    if is_tracked(shipped):
-        effect = (
-            "overwriting it"
-            if at_checkout
-            else f"though model={name} would still load the shipped config, not the export"
-        )
-        raise ValueError(
-            f"task.export_name={name!r} is not allowed: it would shadow the shipped "
-            f"model={name} ({shipped}), {effect}; pick a name that no config in "
-            f"{shipped.parent} has"
-        )
-    if not at_checkout:
-        raise ValueError(
-            f"task.export_name={name!r} is not allowed: the checkout holds {shipped} (an "
-            f"earlier export made there), which model={name} would load instead of this "
-            f"export under {root_dir}; pick another name, or delete that file"
-        )
+    effect = "overwriting it" if at_checkout else f"model={name} loading the export instead"
+    raise ValueError(
+        f"task.export_name={name!r} is not allowed: it would shadow the shipped "
+        f"model={name} ({shipped}), {effect}; pick a name that no config in "
+        f"{shipped.parent} has"
+    )
 
 
 def _failing_node(node: DictConfig, path: str, message: str) -> tuple[DictConfig, str]:

@@ -91,10 +91,13 @@ class ArchSpec:
             outputs=int(data.get("outputs", 3)),
         )
 
-    def to_model_yaml(self, name: str, search_space: str | None = None, note: str = "") -> str:
-        """A `conf/model/<name>.yaml` that `task=bc model=<name>` trains as is."""
+    def to_model_yaml(
+        self, name: str, search_space: str | None = None, note: str = "", **labels: str | None
+    ) -> str:
+        """A `conf/model/<name>.yaml` that `task=bc model=<name>` trains as is; `labels` are
+        further model keys (paper_network, searched_by)."""
         header = f"# {note}\n" if note else ""
-        body = {"name": name, "search_space": search_space, **self.to_dict()}
+        body = {"name": name, "search_space": search_space, **self.to_dict(), **labels}
         schema = "defaults:\n  - /schema/model@_here_\n  - _self_\n\n"
         return header + schema + yaml.safe_dump(body, sort_keys=False)
 

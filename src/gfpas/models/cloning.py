@@ -19,7 +19,9 @@ from torch import nn
 
 from gfpas.checksums import checksum_path, read_checked, write_checked
 from gfpas.driving.actions import LABELS
+from gfpas.driving.frame import CameraSpec
 from gfpas.models.arch import ArchSpec
+from gfpas.models.augment import augment_frames
 from gfpas.models.builder import INPUT_SHAPE, build
 from gfpas.models.data import epoch_seed
 
@@ -74,9 +76,12 @@ class BehaviouralCloning(L.LightningModule):
         lr: float = 1e-3,
         input_shape: tuple[int, int, int] = INPUT_SHAPE,
         cosine_epochs: int = 0,
+        augment: dict | None = None,
     ) -> None:
         """`cosine_epochs` > 0: the learning rate decays from `lr` to 0 along a half cosine
-        over that many epochs (stepped per epoch); 0 keeps it constant."""
+        over that many epochs (stepped per epoch); 0 keeps it constant. `augment` (an
+        AugmentConfig as a dict): training frames are redrawn under its ranges; None trains on
+        them as they are."""
         super().__init__()
         # Plain types only, so checkpoints load with weights_only=True.
         self.save_hyperparameters()
@@ -88,16 +93,19 @@ class BehaviouralCloning(L.LightningModule):
         self.register_buffer("std", torch.tensor(channel_std, dtype=torch.float32).view(1, 3, 1, 1))
         self.loss = nn.MSELoss()
 
-    def forward(self, frames: torch.Tensor) -> torch.Tensor:
-        """uint8 (N, H, W, 3) frames → (N, 3) predictions (steering, throttle, brake)."""
+    def forward(self, frames: torch.Tensor, augmented: bool = False) -> torch.Tensor:
+        """uint8 (N, H, W, 3) frames → (N, 3) predictions (steering, throttle, brake);
+        `augmented`: the frames redrawn under `augment` first (training only)."""
         # contiguous(): on a channels-last view, torch 2.13's CPU backward of a 1x1 convolution
         # with stride > 1 segfaults (a search child hit it); NCHW memory avoids that kernel.
         x = frames.permute(0, 3, 1, 2).float().contiguous()
+        if augmented and self.hparams.get("augment"):
+            x = augment_frames(x, self.hparams.augment, CameraSpec().gauge_rows)
         return self.net((x - self.mean) / self.std)
 
-    def _losses(self, batch) -> dict[str, torch.Tensor]:
+    def _losses(self, batch, augmented: bool = False) -> dict[str, torch.Tensor]:
         frames, labels = batch
-        predictions = self(frames)
+        predictions = self(frames, augmented)
         losses = {name: self.loss(predictions[:, i], labels[:, i]) for i, name in enumerate(LABELS)}
         losses["total"] = sum(losses.values())
         return losses
@@ -108,7 +116,7 @@ class BehaviouralCloning(L.LightningModule):
                      batch_size=batch_size, prog_bar=name == "total")  # fmt: skip
 
     def training_step(self, batch, batch_index):
-        losses = self._losses(batch)
+        losses = self._losses(batch, augmented=True)
         self._log("train", losses, len(batch[0]))
         return losses["total"]
 

@@ -8,11 +8,12 @@ from dataclasses import dataclass
 
 from mlflow.tracking import MlflowClient
 
-from gfpas.report.runs import finished_runs, newest_by, tag
+from gfpas.report.runs import tag
 from gfpas.report.tables import (
     SETTINGS,
     _settings_runs,
     bc_evaluations,
+    bc_runs,
     crashes_per_episode,
     four_case_runs,
 )
@@ -75,8 +76,7 @@ def bc_drives(client: MlflowClient, preset: str) -> Claim:
 
 
 def searched_nets_lower_loss(client: MlflowClient, preset: str) -> Claim:
-    runs = newest_by(finished_runs(client, "bc", preset), lambda r: tag(r, tag_names.MODEL))
-    test = {m: r.data.metrics.get("bc/test_total_mse") for m, r in runs.items()}
+    test = {m: r.data.metrics.get("bc/test_total_mse") for m, r in bc_runs(client, preset).items()}
     if test.get("bojarski") is None or not any(test.get(m) for m in ("small", "large")):
         return Claim("Table 2", LOWER_LOSS, "not measured", "the BC runs are missing.")
     others = {m: v for m, v in test.items() if m in ("small", "large") and v is not None}

@@ -75,6 +75,26 @@ def tag(run: Run, key: str, default: str = "") -> str:
     return run.data.tags.get(key, default)
 
 
+def network(run: Run) -> str:
+    """The paper's network a run's model is in the report (bojarski, small, large), or, for a
+    model that is none of them, its config's name."""
+    return tag(run, tag_names.PAPER_NETWORK) or tag(run, tag_names.MODEL)
+
+
+def origin(run: Run) -> str:
+    """Which config played the run's network: `model=<name>`, searched by which run or
+    written by hand (the shipped stand-ins)."""
+    searched_by = tag(run, tag_names.SEARCHED_BY)
+    how = f"exported by search run `{searched_by[:8]}`" if searched_by else "shipped"
+    return f"model={tag(run, tag_names.MODEL)} ({how})"
+
+
+def networks_note(runs: list[Run]) -> str:
+    """A table note naming the config each network of `runs` was."""
+    played = sorted({(network(r), origin(r)) for r in runs})
+    return "Networks: " + "; ".join(f"{net} = {how}" for net, how in played) + "."
+
+
 def search_runs(client: MlflowClient, preset: str) -> list[Run]:
     """The searches proper (and random baselines) at `preset`: not the noise ablation's."""
     return [

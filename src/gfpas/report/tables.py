@@ -8,7 +8,16 @@ from pathlib import Path
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
-from gfpas.report.runs import finished_runs, metric_history, newest_by, search_runs, tag
+from gfpas.report.runs import (
+    finished_runs,
+    metric_history,
+    network,
+    networks_note,
+    newest_by,
+    origin,
+    search_runs,
+    tag,
+)
 from gfpas.report.table import Table, fmt
 from gfpas.tracking import tags as tag_names
 
@@ -25,12 +34,17 @@ def bc_evaluations(client: MlflowClient, preset: str) -> dict:
     """The newest task=evaluate run of each (model, domain) that drove a BC checkpoint."""
     return newest_by(
         finished_runs(client, "evaluate", preset, f"tags.`{tag_names.POLICY_SOURCE}` = 'bc'"),
-        lambda r: (tag(r, tag_names.MODEL), tag(r, tag_names.DOMAIN)),
+        lambda r: (network(r), tag(r, tag_names.DOMAIN)),
     )
 
 
+def bc_runs(client: MlflowClient, preset: str) -> dict:
+    """The newest task=bc run of each network."""
+    return newest_by(finished_runs(client, "bc", preset), network)
+
+
 def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
-    runs = newest_by(finished_runs(client, "bc", preset), lambda r: tag(r, tag_names.MODEL))
+    runs = bc_runs(client, preset)
     driven = bc_evaluations(client, preset)
     reference = paper.get("bc_results", {})
     table = Table(
@@ -51,6 +65,7 @@ def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
             "paper train",
             "paper val",
             "paper test",
+            "config",
             "run",
         ],
         notes=[
@@ -75,6 +90,7 @@ def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
                 fmt(p.get("train"), ".3f"),
                 fmt(p.get("val"), ".3f"),
                 fmt(p.get("test"), ".3f"),
+                origin(runs[model]),
                 _short(runs[model]),
             ]
         )
@@ -160,7 +176,7 @@ def search_table(client: MlflowClient, preset: str) -> Table:
 def four_case_runs(client: MlflowClient, preset: str) -> dict:
     return newest_by(
         finished_runs(client, "adapt", preset, f"tags.`{tag_names.REWARD_ON}` = 'T'"),
-        lambda r: (tag(r, tag_names.MODEL), tag(r, tag_names.INIT)),
+        lambda r: (network(r), tag(r, tag_names.INIT)),
     )
 
 
@@ -224,6 +240,8 @@ def table3(client: MlflowClient, preset: str, paper: dict) -> Table:
                 _short(run),
             ]
         )
+    if runs:
+        table.notes.append(networks_note(list(runs.values())))
     return table
 
 
@@ -242,7 +260,7 @@ def crashes_per_episode(metrics: dict) -> float | None:
 def _settings_runs(client: MlflowClient, preset: str) -> dict:
     return newest_by(
         finished_runs(client, "adapt", preset, f"tags.`{tag_names.INIT}` = 'demo'"),
-        lambda r: (tag(r, tag_names.MODEL), tag(r, tag_names.REWARD_ON)),
+        lambda r: (network(r), tag(r, tag_names.REWARD_ON)),
     )
 
 
@@ -290,6 +308,8 @@ def table4(client: MlflowClient, preset: str, paper: dict) -> Table:
                 *(fmt(v, ".0e") for v in paper_cols),
             ]
         )
+    if runs:
+        table.notes.append(networks_note(list(runs.values())))
     return table
 
 
@@ -330,4 +350,6 @@ def table5(client: MlflowClient, preset: str, paper: dict) -> Table:
                 p.get(f"reward_{s.replace('+', '')}", {}).get(label) for s in SETTINGS
             ]
             table.rows.append([model, label, *cells, *(fmt(v, ".3f") for v in paper_cells)])
+    if runs:
+        table.notes.append(networks_note(list(runs.values())))
     return table

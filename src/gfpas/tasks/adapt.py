@@ -115,7 +115,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     checkpointer = Checkpointer(state_dir)
     setting = setting_name(reward_on)
     tags = {
-        tag_names.MODEL: cfg.model.name,
+        **tag_names.model_tags(cfg.model),
         tag_names.INIT: container["task"]["init"],
         tag_names.REWARD_ON: setting,
         tag_names.NOISE: container["optimizer"]["noise"],

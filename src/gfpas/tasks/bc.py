@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from gfpas.demonstrations import ensure_dataset
 from gfpas.device import lightning_accelerator
 from gfpas.driving.dataset import episode_seed
+from gfpas.models.augment import AugmentConfig
 from gfpas.models.balance import BalanceConfig
 from gfpas.models.builder import parameter_count
 from gfpas.models.cloning import (
@@ -109,7 +111,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     root = ensure_dataset(task.data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
     state_dir = state_dir_of(cfg)
     tags = {
-        tag_names.MODEL: cfg.model.name,
+        **tag_names.model_tags(cfg.model),
         tag_names.ARCH: spec.digest(),
         tag_names.DATASET: root.name,
     }
@@ -123,8 +125,14 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         mean, std = channel_statistics(data.splits["train"], seed=cfg.seed)
         epochs = task.epochs + task.dagger.rounds * task.dagger.epochs
         cosine_epochs = epochs if task.lr_schedule == "cosine" else 0
+        augment = AugmentConfig(**task.augment)
         model = BehaviouralCloning(
-            spec.to_dict(), mean, std, lr=task.lr, cosine_epochs=cosine_epochs
+            spec.to_dict(),
+            mean,
+            std,
+            lr=task.lr,
+            cosine_epochs=cosine_epochs,
+            augment=asdict(augment) if augment.enabled else None,
         )
         history = EpochMetrics(
             ProgressLine(epochs, f"bc {cfg.model.name} epochs", every_s=cfg.progress_every_s)

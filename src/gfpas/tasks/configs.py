@@ -22,6 +22,7 @@ from omegaconf import MISSING
 from gfpas.adapt.config import ConvergenceConfig, Perturbation
 from gfpas.driving.domains import DomainConfig
 from gfpas.driving.noise_injection import ActionNoiseConfig
+from gfpas.models.augment import AugmentConfig
 from gfpas.models.balance import BalanceConfig
 from gfpas.search.config import (
     ChildTrainingConfig,
@@ -33,6 +34,19 @@ from gfpas.search.config import (
 # A name from the config that becomes a path (a file, a directory, an experiment's artifact
 # folder): one plain component, never a way out of where it is put (`/`, `..`, a leading dot).
 PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
+
+# The paper's three networks: PilotNet (Bojarski et al.) and its small and large searched ones,
+# the names the report's tables give their rows.
+PAPER_NETWORKS = ("bojarski", "small", "large")
+
+
+def check_paper_network(key: str, value: str | None) -> None:
+    """Raise ValueError naming `key` unless `value` is one of PAPER_NETWORKS or None."""
+    if value is not None and value not in PAPER_NETWORKS:
+        raise ValueError(
+            f"{key}={value!r} is not allowed: one of {', '.join(PAPER_NETWORKS)}, or null"
+        )
 
 
 def check_plain_name(key: str, value: str) -> None:
@@ -151,6 +165,8 @@ class BcTaskConfig:
     dagger: DaggerConfig = field(default_factory=DaggerConfig)
     # Oversampling of a rare action (hard braking) in training.
     balance: BalanceConfig = field(default_factory=BalanceConfig)
+    # Photometric augmentation of training frames (off: the frames as collected).
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
 
     def __post_init__(self) -> None:
         for key in ("epochs", "batch_size"):
@@ -231,9 +247,12 @@ class SearchTaskConfig:
     # The best child is written to conf/model/<export_name>.yaml under paths.root_dir; null
     # to skip. Never the name of a model the checkout ships (gfpas.schema.validate).
     export_name: str | None = None
+    # The paper's network the export is in the report (its model.paper_network); null: none.
+    export_paper_network: str | None = None
 
     def __post_init__(self) -> None:
         self.strategy = Strategy(self.strategy)
+        check_paper_network("task.export_paper_network", self.export_paper_network)
         for key in ("child_trainings", "max_iterations", "start_depth", "window", "patience"):
             if getattr(self, key) < 1:
                 raise ValueError(f"task.{key}={getattr(self, key)!r} is not allowed: must be >= 1")

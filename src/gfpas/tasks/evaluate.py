@@ -109,7 +109,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         )
     domain = OmegaConf.to_container(cfg.domain, resolve=True, enum_to_str=True)
     tags = {
-        tag_names.MODEL: cfg.model.name,
+        **tag_names.model_tags(cfg.model),
         tag_names.DOMAIN: cfg.domain.name,
         tag_names.POLICY: policy,
         # bc: the BC training of `model` (Table 2's driving columns); checkpoint: a given file;

@@ -20,6 +20,7 @@ from typing import Any
 import mlflow
 from omegaconf import DictConfig, OmegaConf
 
+from gfpas.atomic import atomic_write_text
 from gfpas.demonstrations import ensure_dataset
 from gfpas.device import lightning_accelerator
 from gfpas.es.backends import make_backend
@@ -57,11 +58,24 @@ from gfpas.tracking.run import tracked_run
 log = logging.getLogger(__name__)
 
 
-def export_model(tally: Tally, name: str, space: SearchSpace, root_dir: str, note: str) -> Path:
+def export_model(
+    tally: Tally,
+    name: str,
+    space: SearchSpace,
+    root_dir: str,
+    note: str,
+    paper_network: str | None,
+    run_id: str,
+) -> Path:
+    """The best child as `<root_dir>/conf/model/<name>.yaml`, marked as searched by `run_id`
+    and as the paper's `paper_network` (if not None); written atomically."""
     spec = ArchSpec.from_dict(tally.best["spec"])
     path = Path(root_dir) / "conf" / "model" / f"{name}.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(spec.to_model_yaml(name, search_space=space.name, note=note))
+    text = spec.to_model_yaml(
+        name, search_space=space.name, note=note, paper_network=paper_network, searched_by=run_id
+    )
+    atomic_write_text(path, text)
     return path
 
 
@@ -249,7 +263,15 @@ def _finish(
             f"Exported by task=search ({strategy}, preset {cfg.preset.name}, "
             f"run {run_id}): reward {best['reward']:.5f}, R1 {best['r1']:.5f}"
         )
-        path = export_model(tally, cfg.task.export_name, space, cfg.paths.root_dir, note)
+        path = export_model(
+            tally,
+            cfg.task.export_name,
+            space,
+            cfg.paths.root_dir,
+            note,
+            cfg.task.export_paper_network,
+            run_id,
+        )
         if mlflow.active_run() is not None:
             mlflow.log_artifact(str(path), "model")
         log.info("exported the best child as model=%s (%s)", cfg.task.export_name, path)

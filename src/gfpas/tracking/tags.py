@@ -10,6 +10,8 @@ NOISE_ABLATION_STUDY = "noise_ablation"
 TASK = "gfpas.task"  # the task a run ran (task.name)
 PRESET = "gfpas.preset"  # the preset it ran at
 MODEL = "gfpas.model"  # the model config's name
+PAPER_NETWORK = "gfpas.model.paper_network"  # the paper's network it is in the report
+SEARCHED_BY = "gfpas.model.searched_by"  # the search run that exported the model config
 DATASET = "gfpas.dataset"  # the demonstrations' directory name (their identity)
 STUDY = "gfpas.study"  # the MLflow experiment a study logs to (tracking.experiment)
 ROLE = "gfpas.role"  # 'sweep' on a sweep's parent run
@@ -36,3 +38,10 @@ PID = "gfpas.pid"  # the process id of a sweep's parent
 SEARCH_STRATEGY = "gfpas.search.strategy"  # a search's strategy (es, random, evolution)
 SEARCH_BEST_ARCH = "gfpas.search.best_arch"  # a search's best child
 SEARCH_CURRENT_ARCH = "gfpas.search.current_arch"  # the centre's child at the latest iteration
+
+
+def model_tags(model) -> dict[str, str]:
+    """The tags that name a run's `model` config: its name, and where set, the paper's network
+    it is (model.paper_network) and the search that exported it (model.searched_by)."""
+    labels = {PAPER_NETWORK: model.get("paper_network"), SEARCHED_BY: model.get("searched_by")}
+    return {MODEL: str(model.name), **{k: str(v) for k, v in labels.items() if v is not None}}
