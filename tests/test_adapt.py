@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import functools
 import json
+import pickle
 
 import numpy as np
 import pytest
+import torch
 from omegaconf import OmegaConf
 
 from gfpas import schema, trained
@@ -227,6 +229,33 @@ def test_batched_and_single_rollouts_drive_identically():
             getattr(reference.counters, k) for k in events
         ]
         assert ours.counters.distance_m == pytest.approx(reference.counters.distance_m, rel=1e-5)
+
+
+def test_a_family_acts_on_device_weights_as_on_an_array_and_pickles_without_its_copy():
+    family = tiny_family()
+    rng = np.random.default_rng(0)
+    weights = family.flat()[None] + rng.laplace(0, 0.07, (3, family.dim)).astype(np.float32)
+    frames = rng.integers(0, 256, (3, 66, 200, 3), dtype=np.uint8)
+    assert np.array_equal(
+        family.act(family.on_device(weights), frames), family.act(weights, frames)
+    )
+    # On the CPU the family acts with its own model; a copy made for a GPU stays in the
+    # process that made it (a spawned worker builds its own).
+    assert family.acting_model is family.model
+    family._acting = "a copy on a device"
+    assert pickle.loads(pickle.dumps(family))._acting is None
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a GPU that torch sees")
+def test_a_family_acts_on_a_gpu_as_on_the_cpu():
+    cpu = tiny_family()
+    gpu = PolicyFamily(cpu.model, device="cuda")
+    rng = np.random.default_rng(0)
+    weights = cpu.flat()[None] + rng.laplace(0, 0.07, (4, cpu.dim)).astype(np.float32)
+    frames = rng.integers(0, 256, (4, 66, 200, 3), dtype=np.uint8)
+    on_gpu = gpu.act(gpu.on_device(weights), frames)
+    assert gpu.acting_model is not cpu.model and next(gpu.model.parameters()).device.type == "cpu"
+    assert np.allclose(on_gpu, cpu.act(weights, frames), atol=1e-4)
 
 
 def driven_here_and_on(backend_of, members: int = 4, together: bool = True):

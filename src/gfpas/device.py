@@ -1,5 +1,6 @@
-"""Where torch trains: the `device` config key (auto | cpu | cuda), for behavioural cloning
-and the search's child trainings. Adaptation stays on the CPU (docs/cluster.md)."""
+"""Where torch runs: the `device` config key (auto | cpu | cuda), for behavioural cloning, the
+search's child trainings and adaptation's batched forward passes of a population
+(`adapt.policy.PolicyFamily.act`; the rest of adaptation stays on the CPU)."""
 
 from __future__ import annotations
 

@@ -171,7 +171,7 @@ class Config:
     search_space: SearchSpace = MISSING
     reward: RewardConfig = MISSING
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
-    # Where BC and the search's children train (adaptation stays on the CPU); cuda fails at
+    # Where BC and the search's children train and adaptation's population acts; cuda fails at
     # the task's start when torch sees no GPU. Not part of any identity: a run may
     # resume on another device (float results then differ in the last bits).
     device: Device = Device.auto

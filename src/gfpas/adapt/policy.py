@@ -9,6 +9,7 @@ a threshold could in principle flip.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,15 +24,42 @@ _HIGH = np.array([1.0, 1.0, 1.0])
 
 
 class PolicyFamily:
-    """All policies with one architecture and input normalisation, told apart by weights."""
+    """All policies with one architecture and input normalisation, told apart by weights.
 
-    def __init__(self, model: BehaviouralCloning) -> None:
+    `model` stays on the CPU (loading weights, the test split, saving); the batched forward
+    passes of `act` run on `device` ("cpu" or "cuda", from the `device` config key), on a copy
+    of the model made there on first use, in each process that acts (a worker builds its own:
+    the copy is not pickled with the family).
+    """
+
+    def __init__(self, model: BehaviouralCloning, device: str = "cpu") -> None:
         self.model = model.eval()
         self.model.requires_grad_(False)
+        self.device = device
+        self._acting: BehaviouralCloning | None = None
         named = list(self.model.named_parameters())
         self._names = [name for name, _ in named]
         self._shapes = [tuple(p.shape) for _, p in named]
         self._sizes = [p.numel() for _, p in named]
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_acting": None}
+
+    @property
+    def acting_model(self) -> BehaviouralCloning:
+        """The module `act` calls, on `device`: the model itself on the CPU."""
+        if self._acting is None:
+            self._acting = (
+                self.model if self.device == "cpu" else copy.deepcopy(self.model).to(self.device)
+            )
+        return self._acting
+
+    def on_device(self, weights: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """(P, dim) weights as float32 on `device`: made once per population, so that the
+        steps of its episodes do not copy them again."""
+        if isinstance(weights, torch.Tensor):
+            return weights.to(self.device, torch.float32)
+        return torch.from_numpy(np.asarray(weights, dtype=np.float32)).to(self.device)
 
     @property
     def dim(self) -> int:
@@ -68,19 +96,19 @@ class PolicyFamily:
         }
 
     def _forward(self, params: dict[str, torch.Tensor], frame: torch.Tensor) -> torch.Tensor:
-        return functional_call(self.model, params, (frame[None],))[0]
+        return functional_call(self.acting_model, params, (frame[None],))[0]
 
-    def act(self, weights: np.ndarray, frames: np.ndarray) -> np.ndarray:
-        """weights (P, dim) and uint8 frames (P, H, W, 3) → actions (P, 3) within the action
-        space (steering, throttle, brake)."""
+    def act(self, weights: np.ndarray | torch.Tensor, frames: np.ndarray) -> np.ndarray:
+        """weights (P, dim), as an array or as `on_device` made them, and uint8 frames
+        (P, H, W, 3) → actions (P, 3) within the action space (steering, throttle, brake)."""
         if weights.shape[0] != frames.shape[0]:
             raise ValueError(f"{weights.shape[0]} weight vectors for {frames.shape[0]} frames")
         with torch.no_grad():
             out = vmap(self._forward)(
-                self._unflatten(torch.from_numpy(np.asarray(weights, dtype=np.float32))),
-                torch.from_numpy(np.ascontiguousarray(frames)),
+                self._unflatten(self.on_device(weights)),
+                torch.from_numpy(np.ascontiguousarray(frames)).to(self.device),
             )
-        return np.clip(out.numpy(), _LOW, _HIGH)
+        return np.clip(out.cpu().numpy(), _LOW, _HIGH)
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from gfpas.adapt.policy import Parameterisation, PolicyFamily
 from gfpas.driving.domains import DomainConfig
@@ -37,7 +38,10 @@ class EnvPool:
 
 
 def lockstep(
-    family: PolicyFamily, weights: np.ndarray, jobs: list[list[EpisodeJob]], envs: EnvPool
+    family: PolicyFamily,
+    weights: np.ndarray | torch.Tensor,
+    jobs: list[list[EpisodeJob]],
+    envs: EnvPool,
 ) -> list[list[Episode]]:
     """Member j drives jobs[j] in order; all members step together, one forward per step."""
     results: list[list[Episode]] = [[] for _ in jobs]
@@ -67,7 +71,10 @@ def lockstep(
 
 
 def one_at_a_time(
-    family: PolicyFamily, weights: np.ndarray, jobs: list[list[EpisodeJob]], envs: EnvPool
+    family: PolicyFamily,
+    weights: np.ndarray | torch.Tensor,
+    jobs: list[list[EpisodeJob]],
+    envs: EnvPool,
 ) -> list[list[Episode]]:
     """The same episodes, each member's in turn, one frame per forward pass."""
     results = []
@@ -101,5 +108,5 @@ class DrivingEvaluator:
         self.drive = lockstep if together else one_at_a_time
 
     def __call__(self, candidates: np.ndarray, jobs: list[list[EpisodeJob]]) -> list[list[Episode]]:
-        weights = self.parameterisation.weights(candidates)
+        weights = self.family.on_device(self.parameterisation.weights(candidates))
         return self.drive(self.family, weights, jobs, self.envs)

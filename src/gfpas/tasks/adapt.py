@@ -27,6 +27,7 @@ from gfpas.adapt.loop import AdaptPlan, AdaptRecord, AdaptStep, AdaptStopped, Ce
 from gfpas.adapt.policy import Parameterisation, PolicyFamily
 from gfpas.adapt.rollouts import DrivingEvaluator
 from gfpas.demonstrations import ensure_dataset
+from gfpas.device import torch_device
 from gfpas.driving.actions import LABELS
 from gfpas.driving.dataset import DemoSplit
 from gfpas.driving.env import as_domain
@@ -100,7 +101,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     data = task.bc.data
     root = ensure_dataset(data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
     model = initial_policy(cfg)
-    family = PolicyFamily(model)
+    # The population's batched forward passes run on `device`; the rest of adaptation on the CPU.
+    family = PolicyFamily(model, torch_device(cfg.device.value))
     parameterisation = Parameterisation.of(family, task.perturbation)
     theta0 = parameterisation.origin
     domains = {
