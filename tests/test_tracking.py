@@ -220,3 +220,23 @@ def test_output_is_quiet_by_default_and_verbose_shows_the_libraries(run_cli):
         assert chatter not in printed, chatter
     loud = run_cli(*args, "verbose=true")
     assert "GPU available" in loud.stdout + loud.stderr
+
+
+def test_the_studys_own_report_does_not_mark_the_code_changed(tmp_path):
+    from gfpas.tracking.git import OUTPUTS, git_commit
+
+    def git(*args: str) -> None:
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / OUTPUTS).mkdir(parents=True)
+    (tmp_path / OUTPUTS / "timings.md").write_text("before\n")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "start")
+    # The pipeline rewrites the tracked report as it runs: the code is as committed.
+    (tmp_path / OUTPUTS / "timings.md").write_text("after\n")
+    sha, dirty = git_commit(tmp_path / OUTPUTS)
+    assert len(sha) == 40 and not dirty
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert git_commit(tmp_path / OUTPUTS) == (sha, True)

@@ -6,17 +6,29 @@ import subprocess
 from pathlib import Path
 
 _SOURCE = Path(__file__).resolve().parent
+# What the study writes into the checkout (make reproduce-tables rewrites the tracked report
+# and its timings as it goes): not a change to the code a run was made from.
+OUTPUTS = "docs/report"
 
 
 def git_commit(root: str | Path = _SOURCE) -> tuple[str, bool]:
-    """(commit sha, whether tracked files differ from it) of the checkout holding `root`
-    (default: gfpas's own source, wherever runs write); ("unknown", False) outside git."""
+    """(commit sha, whether tracked files other than the study's outputs (OUTPUTS) differ from
+    it) of the checkout holding `root` (default: gfpas's own source, wherever runs write);
+    ("unknown", False) outside git."""
     try:
         sha = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            [
+                "git",
+                "status",
+                "--porcelain",
+                "--untracked-files=no",
+                "--",
+                ":(top)",
+                f":(top,exclude){OUTPUTS}",
+            ],
             cwd=root,
             capture_output=True,
             text=True,
