@@ -65,10 +65,11 @@ def export_model(
     root_dir: str,
     note: str,
     paper_network: str | None,
-    run_id: str,
+    run_id: str | None,
 ) -> Path:
     """The best child as `<root_dir>/conf/model/<name>.yaml`, marked as searched by `run_id`
-    and as the paper's `paper_network` (if not None); written atomically."""
+    (None: an untracked search) and as the paper's `paper_network` (if not None); written
+    atomically."""
     spec = ArchSpec.from_dict(tally.best["spec"])
     path = Path(root_dir) / "conf" / "model" / f"{name}.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
