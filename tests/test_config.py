@@ -262,7 +262,8 @@ def test_a_misspelt_key_in_a_config_file_lists_the_valid_keys(run_cli, tmp_path)
     assert result.returncode != 0
     text = _error_text(result)
     assert "In 'model/typo'" in text and "Key 'convs' not in 'ModelConfig'" in text
-    assert text.endswith("valid keys: name, search_space, conv, fc, outputs"), text
+    keys = "name, search_space, conv, fc, outputs, paper_network, searched_by"
+    assert text.endswith(f"valid keys: {keys}"), text
 
 
 @pytest.mark.parametrize(
