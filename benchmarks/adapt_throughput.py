@@ -18,7 +18,7 @@ import numpy as np
 import torch
 import yaml
 
-from gfpas.adapt.lifetime import ConvergenceConfig
+from gfpas.adapt.config import ConvergenceConfig, SafeguardConfig
 from gfpas.adapt.loop import AdaptPlan, adapt
 from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
 from gfpas.adapt.rollouts import DrivingEvaluator
@@ -61,7 +61,13 @@ def main() -> None:
     target = _config("domain", "target")
     domains = {"target": as_domain({**target, "episode_s": args.episode_s, "roads": ["highway"]})}
     plan = AdaptPlan(
-        ("target",), 1, args.centre_episodes, args.iterations, ConvergenceConfig(), False
+        ("target",),
+        1,
+        args.centre_episodes,
+        args.iterations,
+        ConvergenceConfig(),
+        False,
+        SafeguardConfig(),
     )
 
     def setup(together: bool) -> functools.partial:

@@ -13,6 +13,7 @@ from omegaconf import OmegaConf
 
 from gfpas import schema, trained
 from gfpas.adapt.calibration import calibrated_scale
+from gfpas.adapt.config import SafeguardConfig
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, has_converged
 from gfpas.adapt.loop import (
     AdaptPlan,
@@ -129,6 +130,8 @@ class ScriptedBackend:
         self.centre_calls = 0
         self.member_calls = 0
         self.centre_weights = []
+        self.member_centres = []
+        self.kill_at_member_call = None
 
     def evaluate_chunks(self, center, population, jobs):
         if population is None:  # the centre, once a job
@@ -137,13 +140,16 @@ class ScriptedBackend:
             self.centre_weights.append(np.array(center))
             return [[episode(reward, crashes=int(reward < 50)) for _ in member] for member in jobs]
         self.member_calls += 1  # 99 % and 98 % in turn: + and − of each pair differ
+        if self.member_calls == self.kill_at_member_call:
+            raise KeyboardInterrupt
+        self.member_centres.append(np.array(center))
         return [[episode(99.0 - j % 2) for _ in member] for j, member in enumerate(jobs)]
 
 
 def test_the_centre_is_driven_every_iteration_and_decides_convergence(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2))
     rollouts = ScriptedBackend([20, 40, 97, 99])
-    plan = AdaptPlan(("target",), 1, 2, 10, ConvergenceConfig(tolerance=5), True)
+    plan = AdaptPlan(("target",), 1, 2, 10, ConvergenceConfig(tolerance=5), True, SafeguardConfig())
     records = []
     state, life = adapt(
         optimizer, 5, rollouts, plan, 0, Checkpointer(tmp_path), observe=records.append
@@ -178,6 +184,80 @@ def test_the_centre_is_driven_every_iteration_and_decides_convergence(tmp_path):
     again = ScriptedBackend([99])
     adapt(optimizer, 5, again, plan, 0, Checkpointer(tmp_path))
     assert again.centre_calls == again.member_calls == 0
+
+
+def guarded_plan(iterations: int) -> AdaptPlan:
+    return AdaptPlan(
+        ("target",), 1, 2, iterations, ConvergenceConfig(), True, SafeguardConfig(shrink=0.5)
+    )
+
+
+def test_the_safeguard_takes_back_a_step_that_made_the_centre_worse(tmp_path):
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+    # The centre drives 50 % at the start, 40 % after the first step (taken back), 60 % after
+    # the second (kept) and 55 % after the third (taken back: the run returns the 60 % one).
+    rollouts = ScriptedBackend([50, 40, 60, 55])
+    records = []
+    state, life = adapt(
+        optimizer, 5, rollouts, guarded_plan(3), 0, Checkpointer(tmp_path), observe=records.append
+    )
+    assert life.centre_rewards == pytest.approx([50, 40, 60, 55])
+    assert life.kept_rewards == pytest.approx([50, 50, 60, 60])
+    assert life.undone_steps == 2
+    drives = [r for r in records if isinstance(r, CentreDriven)]
+    assert [r.undone for r in drives] == [False, True, False, True]
+    assert [r.kept_reward_pct for r in drives] == pytest.approx([50, 50, 60, 60])
+    assert [r.step_scale for r in drives] == [1.0, 0.5, 0.5, 0.25]
+    # The step after the one taken back starts from the start again, at half the step size.
+    assert np.array_equal(rollouts.member_centres[1], np.zeros(5))
+    steps = [r for r in records if isinstance(r, AdaptStep)]
+    assert [r.info.step_size for r in steps] == pytest.approx([0.01, 0.005, 0.005])
+    # The run ends on the kept centre (the 60 % one), not on the last one driven.
+    assert np.array_equal(state.theta, rollouts.centre_weights[2])
+    assert state.step_scale == 0.25
+    # Every episode still counts, the ones of the steps taken back too.
+    assert life.counters.episodes == 3 * 4 + 4 * 2
+
+
+def test_without_the_safeguard_every_step_is_kept(tmp_path):
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+    rollouts = ScriptedBackend([50, 40, 60, 55])
+    plan = AdaptPlan(
+        ("target",), 1, 2, 3, ConvergenceConfig(), True, SafeguardConfig(enabled=False)
+    )
+    state, life = adapt(optimizer, 5, rollouts, plan, 0, Checkpointer(tmp_path))
+    assert life.kept_rewards == pytest.approx([50, 40, 60, 55]) and life.undone_steps == 0
+    assert np.array_equal(state.theta, rollouts.centre_weights[3]) and state.step_scale == 1.0
+
+
+def test_a_guarded_run_killed_and_resumed_ends_where_an_uninterrupted_one_does(tmp_path):
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+    whole, whole_life = adapt(
+        optimizer,
+        5,
+        ScriptedBackend([50, 40, 60, 55]),
+        guarded_plan(3),
+        0,
+        Checkpointer(tmp_path / "whole"),
+    )
+    # Killed in the third step, after the second (the one from the kept start) was saved.
+    killed = ScriptedBackend([50, 40, 60])
+    killed.kill_at_member_call = 3
+    checkpointer = Checkpointer(tmp_path / "killed")
+    with pytest.raises(KeyboardInterrupt):
+        adapt(optimizer, 5, killed, guarded_plan(3), 0, checkpointer)
+    assert checkpointer.load().step_scale == 0.5
+    resumed, life = adapt(optimizer, 5, ScriptedBackend([60, 55]), guarded_plan(3), 0, checkpointer)
+    assert np.array_equal(resumed.theta, whole.theta) and resumed.step_scale == 0.25
+    assert life.kept_rewards == whole_life.kept_rewards
+    assert life.undone_steps == whole_life.undone_steps == 2
+
+
+def test_a_bad_safeguard_value_names_the_key():
+    with pytest.raises(ValueError, match=r"task\.safeguard\.shrink=0 .*\(0, 1\]"):
+        SafeguardConfig(shrink=0)
+    with pytest.raises(ValueError, match=r"task\.safeguard\.tolerance=-1"):
+        SafeguardConfig(tolerance=-1)
 
 
 def test_layer_relative_perturbations_scale_with_each_layers_weights():

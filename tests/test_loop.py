@@ -27,9 +27,9 @@ class Recording(Hooks):
     def extra(self):
         return {"steps": self.steps}
 
-    def stop_before(self, state):
-        self.calls.append(f"stop_before {state.iteration}")
-        return False
+    def before_step(self, state):
+        self.calls.append(f"before_step {state.iteration}")
+        return state, False
 
     def after_step(self, state, info, evaluated, previous):
         self.calls.append(f"after_step {info.iteration}")
@@ -58,11 +58,11 @@ def test_the_loop_calls_its_hooks_in_order_and_stops_at_the_iteration_budget(tmp
     state = run(optimizer(), sphere, np.ones(4), 0, hooks, iterations=2)
     assert hooks.calls == [
         "restore",
-        "stop_before 0",
+        "before_step 0",
         "after_step 0",
-        "stop_before 1",
+        "before_step 1",
         "after_step 1",
-        "stop_before 2",
+        "before_step 2",
         "on_stop 2",
     ]
     assert state.iteration == 2 and state.extra == {"steps": 2, FINISHED: True}
@@ -101,7 +101,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_iterates_and_hook_state(tmp_p
     assert checkpointer.load().iteration == 4 and checkpointer.load().extra == {"steps": 4}
     resumed_hooks = Recording()
     resumed = run(optimizer(), sphere, np.ones(4), 0, resumed_hooks, 6, checkpointer)
-    assert resumed_hooks.calls[:2] == ["restore", "stop_before 4"]
+    assert resumed_hooks.calls[:2] == ["restore", "before_step 4"]
     assert np.array_equal(resumed.theta, whole.theta)
     assert resumed.rng_state == whole.rng_state
     assert resumed.extra == whole.extra == {"steps": 6, FINISHED: True}

@@ -25,5 +25,12 @@ convergence:
   tolerance: 5.0
   window: 20
 stop_at_convergence: true
+# A step after which the centre drives worse than the best centre kept so far (by more than
+# `tolerance` reward points) is taken back, and the step size multiplied by `shrink`
+# (adapt/config.py). enabled=false keeps every step, as the paper's loop does.
+safeguard:
+  enabled: true
+  tolerance: 0.0
+  shrink: 0.5
 rollout: lockstep
 scene_condition: rain_night

@@ -1,5 +1,5 @@
-"""The adaptation's convergence test and perturbation choice: `task.convergence` and
-`task.perturbation` of task=adapt.
+"""The adaptation's convergence test, safeguard and perturbation choice: `task.convergence`,
+`task.safeguard` and `task.perturbation` of task=adapt.
 
 Plain types, apart from the torch and highway-env code that uses them
 (:mod:`gfpas.adapt.lifetime`, :mod:`gfpas.adapt.policy`), so that the config schema loads
@@ -31,6 +31,30 @@ class ConvergenceConfig:
             )
         if self.window < 1:
             raise ValueError(f"task.convergence.window={self.window!r} is not allowed: >= 1")
+
+
+@dataclass
+class SafeguardConfig:
+    """Steps that make the centre worse are taken back.
+
+    At the top of each iteration the centre drives its fixed episodes. When its reward % falls
+    more than `tolerance` points below the best centre kept so far, the loop goes back to the
+    last centre it kept and multiplies the step size by `shrink`, so the next step is shorter
+    and along new directions. The episodes of the step taken back still count in the lifetime.
+    `enabled=false`: every step is kept (the paper's loop).
+    """
+
+    enabled: bool = True
+    tolerance: float = 0.0
+    shrink: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.tolerance < 0:
+            raise ValueError(
+                f"task.safeguard.tolerance={self.tolerance!r} is not allowed: must be >= 0"
+            )
+        if not 0 < self.shrink <= 1:
+            raise ValueError(f"task.safeguard.shrink={self.shrink!r} is not allowed: in (0, 1]")
 
 
 class Perturbation(str, Enum):

@@ -36,6 +36,11 @@ class Lifetime:
     episode_rewards: list[float] = field(default_factory=list)
     # The centre's mean reward % at each iteration (index 0: the starting policy).
     centre_rewards: list[float] = field(default_factory=list)
+    # The reward % of the centre kept at each iteration: the driven one, or where the
+    # safeguard took the step back, the one kept before it (the policy the run would return).
+    kept_rewards: list[float] = field(default_factory=list)
+    # Steps the safeguard took back.
+    undone_steps: int = 0
     # The totals when convergence was first detected; None until then.
     at_convergence: dict[str, Any] | None = None
 
@@ -65,6 +70,8 @@ class Lifetime:
             "centre_counters": asdict(self.centre_counters),
             "episode_rewards": self.episode_rewards,
             "centre_rewards": self.centre_rewards,
+            "kept_rewards": self.kept_rewards,
+            "undone_steps": self.undone_steps,
             "at_convergence": self.at_convergence,
         }
 
@@ -77,5 +84,7 @@ class Lifetime:
             centre_counters=SafetyCounters.from_dict(data["centre_counters"]),
             episode_rewards=list(data["episode_rewards"]),
             centre_rewards=list(data["centre_rewards"]),
+            kept_rewards=list(data["kept_rewards"]),
+            undone_steps=data["undone_steps"],
             at_convergence=data["at_convergence"],
         )

@@ -1,6 +1,7 @@
-"""The adaptation loop: drive the centre policy, perturb its weights, drive every perturbed
-policy, tell the optimizer each one's reward %, count everything, checkpoint, until the centre
-converges or the budget is spent.
+"""The adaptation loop: drive the centre policy, take the last step back if it made the centre
+worse (the safeguard), perturb its weights, drive every perturbed policy, tell the optimizer
+each one's reward %, count everything, checkpoint, until the centre converges or the budget is
+spent.
 
 The loop names no metric: it hands records (`CentreDriven`, `AdaptStep`, `AdaptStopped`) to
 the caller's `observe`, and task=adapt turns them into MLflow metrics."""
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gfpas.adapt.config import SafeguardConfig
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, averaged_reward, has_converged
 from gfpas.adapt.rollouts import EpisodeJob
 from gfpas.es import loop as es_loop
@@ -58,15 +60,21 @@ class AdaptPlan:
     iterations: int
     convergence: ConvergenceConfig
     stop_at_convergence: bool
+    safeguard: SafeguardConfig
 
 
 @dataclass(frozen=True)
 class CentreDriven:
     """The centre policy's drive at the top of iteration `iteration` (the iterate before that
-    iteration's update; iteration 0: the starting policy)."""
+    iteration's update; iteration 0: the starting policy), and what the safeguard made of it:
+    `undone` when it took the step back to the centre kept before, whose reward % is
+    `kept_reward_pct` (the driven one's when kept), and the step scale from here on."""
 
     iteration: int
     reward_pct: float
+    kept_reward_pct: float
+    undone: bool
+    step_scale: float
     lifetime: Lifetime
 
 
@@ -112,9 +120,11 @@ def adapt(
     """Adapt until the centre converges or the iteration budget is spent.
 
     Each iteration first drives the centre (the current iterate) on the fixed centre
-    episodes: its reward % is the adaptation curve and the convergence test. Then the 2K
-    perturbed policies drive their episodes and the optimizer steps. Every episode of the
-    centre and of every member counts toward the lifetime's crashes and lane violations.
+    episodes: its reward % is the adaptation curve and the convergence test. Where
+    `plan.safeguard` finds it worse than the best centre kept, the iterate goes back to the
+    centre kept last, at a shorter step. Then the 2K perturbed policies drive their episodes
+    and the optimizer steps. Every episode of the centre and of every member counts toward the
+    lifetime's crashes and lane violations. The state returned holds the kept centre.
 
     The optimizer's vector (`dim` numbers, starting at zero) is the policy's offset from its
     start in the parameterisation's units; `backend`'s chunk evaluator (a DrivingEvaluator)
@@ -144,9 +154,13 @@ def adapt(
     return state, hooks.lifetime
 
 
+# The key of ESState.extra that holds the centre the safeguard kept last.
+_KEPT = "kept_theta"
+
+
 class _AdaptHooks(es_loop.Hooks):
-    """The centre's drive and the convergence test before each step; the lifetime's
-    accounting of every episode after it, kept in the checkpoint."""
+    """The centre's drive, the safeguard and the convergence test before each step; the
+    lifetime's accounting of every episode after it, kept in the checkpoint."""
 
     desc = "adapt"
 
@@ -164,14 +178,19 @@ class _AdaptHooks(es_loop.Hooks):
         self.centre = centre_jobs(seed, plan.reward_on, plan.centre_episodes)
         self.lifetime = Lifetime()
         self.centre_reward = float("nan")
+        self.kept: np.ndarray | None = None
 
     def restore(self, state: ESState) -> None:
         self.lifetime = Lifetime.from_json(state.extra.get("lifetime"))
+        self.kept = state.extra.get(_KEPT)
 
     def extra(self) -> dict:
-        return {"lifetime": self.lifetime.to_json()}
+        extra = {"lifetime": self.lifetime.to_json()}
+        if self.kept is not None:
+            extra[_KEPT] = self.kept
+        return extra
 
-    def stop_before(self, state: ESState) -> bool:
+    def before_step(self, state: ESState) -> tuple[ESState, bool]:
         # One member per centre episode, so they drive in lockstep and split across workers.
         driven = self.backend.evaluate_chunks(state.theta, None, [[job] for job in self.centre])
         episodes = [e for member in driven for e in member]
@@ -179,13 +198,47 @@ class _AdaptHooks(es_loop.Hooks):
         lifetime = self.lifetime
         lifetime.add(episodes, centre=True)
         lifetime.centre_rewards.append(self.centre_reward)
+        state, undone = self._safeguard(state)
         if lifetime.at_convergence is None and has_converged(
             self.centre_reward, self.plan.convergence
         ):
             lifetime.at_convergence = lifetime.snapshot(state.iteration, state.wall_time_s)
             log.info("converged at iteration %d: %s", state.iteration, lifetime.at_convergence)
-        self.observe(CentreDriven(state.iteration, self.centre_reward, lifetime))
-        return self.plan.stop_at_convergence and lifetime.at_convergence is not None
+        self.observe(
+            CentreDriven(
+                state.iteration,
+                self.centre_reward,
+                lifetime.kept_rewards[-1],
+                undone,
+                state.step_scale,
+                lifetime,
+            )
+        )
+        return state, self.plan.stop_at_convergence and lifetime.at_convergence is not None
+
+    def _safeguard(self, state: ESState) -> tuple[ESState, bool]:
+        """Keep the centre just driven, or take the step back to the one kept before it (at
+        a shorter step) when it drove worse than the best kept by more than the tolerance."""
+        guard, lifetime = self.plan.safeguard, self.lifetime
+        kept = lifetime.kept_rewards
+        if guard.enabled and kept and self.centre_reward < max(kept) - guard.tolerance:
+            lifetime.undone_steps += 1
+            kept.append(kept[-1])
+            log.info(
+                "iteration %d: centre reward %.1f %% is below the best kept %.1f %%: step taken "
+                "back, step scale %.3g",
+                state.iteration,
+                self.centre_reward,
+                max(kept),
+                state.step_scale * guard.shrink,
+            )
+            return state.replace(
+                theta=self.kept.copy(), step_scale=state.step_scale * guard.shrink
+            ), True
+        kept.append(self.centre_reward)
+        if guard.enabled:
+            self.kept = state.theta.copy()
+        return state, False
 
     def after_step(self, state, info, evaluated, previous) -> bool:
         first = len(self.lifetime.episode_rewards)

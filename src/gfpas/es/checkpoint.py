@@ -12,6 +12,8 @@ from gfpas.checksums import read_checked, write_checked
 from gfpas.es.state import ESState
 
 _FILE = "es_state.npz"
+# The prefix of the arrays in the file that are entries of ESState.extra.
+_EXTRA = "extra."
 
 
 class Checkpointer:
@@ -36,15 +38,17 @@ class Checkpointer:
         return final or state.iteration % self.every == 0
 
     def save(self, state: ESState) -> None:
+        extra_arrays = {k: v for k, v in state.extra.items() if isinstance(v, np.ndarray)}
         meta = {
             "iteration": state.iteration,
             "rng_state": state.rng_state,
             "best_value": state.best_value,
             "evaluations": state.evaluations,
+            "step_scale": state.step_scale,
             "wall_time_s": state.wall_time_s,
-            "extra": state.extra,
+            "extra": {k: v for k, v in state.extra.items() if k not in extra_arrays},
         }
-        arrays = {"theta": state.theta}
+        arrays = {"theta": state.theta, **{_EXTRA + k: v for k, v in extra_arrays.items()}}
         if state.adam_m is not None:
             arrays["adam_m"] = state.adam_m
             arrays["adam_v"] = state.adam_v
@@ -61,6 +65,11 @@ class Checkpointer:
         )
         with np.load(io.BytesIO(read_checked(self.path, remedy)), allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
+            extra_arrays = {
+                name.removeprefix(_EXTRA): data[name].copy()
+                for name in data.files
+                if name.startswith(_EXTRA)
+            }
             return ESState(
                 theta=data["theta"].copy(),
                 rng_state=meta["rng_state"],
@@ -69,6 +78,8 @@ class Checkpointer:
                 adam_v=data["adam_v"].copy() if "adam_v" in data else None,
                 best_value=meta["best_value"],
                 evaluations=meta["evaluations"],
+                # Checkpoints written before the step scale existed ran at 1.
+                step_scale=meta.get("step_scale", 1.0),
                 wall_time_s=meta["wall_time_s"],
-                extra=meta["extra"],
+                extra={**meta["extra"], **extra_arrays},
             )

@@ -133,7 +133,7 @@ class GradientFreeOptimizer:
             population.c,
             self._delta_second_moment,
         )
-        lr = schedules.step_size(self.cfg, state.iteration)
+        lr = schedules.step_size(self.cfg, state.iteration) * state.step_scale
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below, with context
             theta, adam_m, adam_v = updates.apply_update(
                 self.cfg, state.theta, gradient, lr, state.adam_m, state.adam_v, state.iteration + 1

@@ -5,8 +5,8 @@ logs) comes in through :class:`Hooks`.
 
 One iteration, top to bottom:
 
-1. ``hooks.stop_before(state)``, then the iteration budget: stop here? (adaptation drives the
-   centre policy first and stops once it has converged.)
+1. ``hooks.before_step(state)``, then the iteration budget: stop here? (adaptation drives the
+   centre policy first, stops once it has converged, and may take the last step back.)
 2. ``optimizer.ask``, then ``hooks.shape`` (search widens or narrows the perturbation).
 3. ``evaluate(state, population)``: a value per member and a payload beside them (the episodes
    driven, the children trained), or None when the evaluation found its budget spent: the
@@ -71,9 +71,11 @@ class Hooks:
         """What to keep in the checkpoint beside the optimizer's state."""
         return {}
 
-    def stop_before(self, state: ESState) -> bool:
-        """Called at the top of every iteration: True stops the run here."""
-        return False
+    def before_step(self, state: ESState) -> tuple[ESState, bool]:
+        """Called at the top of every iteration: the state the iteration goes on from (the
+        hooks may take the last step back) and whether to stop here (True: it is the run's
+        final state)."""
+        return state, False
 
     def shape(self, population: Population) -> Population:
         """The population as it will be evaluated and told."""
@@ -141,7 +143,8 @@ def run(
 
     while True:
         started = time.perf_counter()
-        if hooks.stop_before(state) or (iterations is not None and state.iteration >= iterations):
+        state, stop_here = hooks.before_step(state)
+        if stop_here or (iterations is not None and state.iteration >= iterations):
             return stop(state, started)
         population, state = optimizer.ask(state)
         population = hooks.shape(population)

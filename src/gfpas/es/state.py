@@ -18,8 +18,13 @@ class ESState:
     adam_v: np.ndarray | None = None
     best_value: float = float("-inf")
     evaluations: int = 0
+    # Multiplies the schedule's step size a_k; a run's hooks shrink it (adaptation's safeguard
+    # does, each time it takes a step back).
+    step_scale: float = 1.0
     # Cumulative across resumes, for reporting only: it never feeds back into the iterates.
     wall_time_s: float = 0.0
+    # What the loop's hooks keep beside the optimizer's state: JSON values, or numpy arrays
+    # (the checkpoint stores those as arrays).
     extra: dict[str, Any] = field(default_factory=dict)
 
     def replace(self, **changes: Any) -> ESState:

@@ -131,6 +131,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         task.iterations,
         OmegaConf.to_object(task.convergence),
         task.stop_at_convergence,
+        OmegaConf.to_object(task.safeguard),
     )
     test_loader = DemoDataModule(root, batch_size=256).test_dataloader()
     scene = stalled_car_frame(domains["target"], task.scene_condition)
@@ -243,6 +244,9 @@ def log_adapt_record(record: AdaptRecord) -> None:
             {
                 "adapt/centre_reward_pct": record.reward_pct,
                 "adapt/centre_crashes": record.lifetime.centre_counters.crashes,
+                "adapt/kept_centre_reward_pct": record.kept_reward_pct,
+                "adapt/undone_steps": record.lifetime.undone_steps,
+                "adapt/step_scale": record.step_scale,
             },
             step=record.iteration,
         )
@@ -299,8 +303,10 @@ def _final_metrics(
             lifetime.episode_rewards, plan.convergence.window
         ),
         "adapt/initial_centre_reward_pct": lifetime.centre_rewards[0],
-        "adapt/final_centre_reward_pct": lifetime.centre_rewards[-1],
+        "adapt/final_centre_reward_pct": lifetime.kept_rewards[-1],
+        "adapt/last_driven_centre_reward_pct": lifetime.centre_rewards[-1],
         "adapt/best_centre_reward_pct": max(lifetime.centre_rewards),
+        "adapt/total_undone_steps": lifetime.undone_steps,
         "adapt/centre_iterations": len(lifetime.centre_rewards),
         "adapt/total_centre_crashes": lifetime.centre_counters.crashes,
         "adapt/total_crashes": counters.crashes,

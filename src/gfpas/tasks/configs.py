@@ -19,7 +19,7 @@ from enum import Enum
 
 from omegaconf import MISSING
 
-from gfpas.adapt.config import ConvergenceConfig, Perturbation
+from gfpas.adapt.config import ConvergenceConfig, Perturbation, SafeguardConfig
 from gfpas.driving.domains import DomainConfig
 from gfpas.driving.noise_injection import ActionNoiseConfig
 from gfpas.models.augment import AugmentConfig
@@ -308,6 +308,7 @@ class AdaptTaskConfig:
     iterations: int = "${preset.adapt_iterations}"  # type: ignore[assignment]
     convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)
     stop_at_convergence: bool = True
+    safeguard: SafeguardConfig = field(default_factory=SafeguardConfig)
     # lockstep: one batched forward per step for the population (evaluation.backend=process
     # or ray splits it across evaluation.workers); one_at_a_time: the reference, each policy
     # driven in turn (on any backend, each worker its own share).

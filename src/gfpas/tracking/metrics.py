@@ -89,6 +89,11 @@ METRICS: dict[str, str] = {
     "iteration's update; step 0 is the starting policy) on its fixed episodes: the adaptation "
     "curve and the convergence test.",
     "adapt/centre_crashes": "Crashes of the centre policy's episodes over the lifetime so far.",
+    "adapt/kept_centre_reward_pct": "Centre reward % of the centre kept after this drive: the "
+    "driven one, or where the safeguard took the step back, the one kept before it.",
+    "adapt/undone_steps": "Steps the safeguard has taken back so far (task.safeguard).",
+    "adapt/step_scale": "The factor on the step size from this iteration on (1 until the "
+    "safeguard takes a step back; × task.safeguard.shrink each time it does).",
     "adapt/centre_step_rms": "RMS of the iterate's move in this update, in the optimizer's "
     "coordinates (with layer_relative perturbations: in units of each layer's weight RMS).",
     "adapt/reward_pct": "Mean reward % of the iteration's perturbed policies (their score).",
@@ -113,7 +118,10 @@ METRICS: dict[str, str] = {
     "adapt/converged": "1 if the centre's reward % reached the convergence level, else 0.",
     "adapt/final_averaged_reward_pct": "Averaged reward % of the last window at the end.",
     "adapt/initial_centre_reward_pct": "Centre reward % of the starting policy (iteration 0).",
-    "adapt/final_centre_reward_pct": "Centre reward % of the final policy.",
+    "adapt/final_centre_reward_pct": "Centre reward % of the final policy (the centre kept "
+    "last: with the safeguard, not necessarily the last one driven).",
+    "adapt/last_driven_centre_reward_pct": "Centre reward % of the last centre driven.",
+    "adapt/total_undone_steps": "Steps the safeguard took back over the whole run.",
     "adapt/best_centre_reward_pct": "Highest centre reward % over the run.",
     "adapt/centre_iterations": "Centre evaluations (iterations + 1 when the budget ran out).",
     "adapt/total_centre_crashes": "Crashes of the centre's episodes over the whole run (they "
