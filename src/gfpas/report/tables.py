@@ -197,6 +197,7 @@ def table3(client: MlflowClient, preset: str, paper: dict) -> Table:
             "crashes / episode",
             "lane violations",
             "centre reward % start → end",
+            "steps taken back",
             "paper wall-clock h",
             "paper crashes",
             "paper lane violations",
@@ -207,7 +208,9 @@ def table3(client: MlflowClient, preset: str, paper: dict) -> Table:
             "episodes at every iteration) reached the convergence level; counts are until "
             "then, or the whole run's totals prefixed by ≥ when it did not converge within its "
             "budget. Every episode counts, the centre's and every perturbed policy's. "
-            "Crashes / episode is over the whole run. Paper: GTA V, hours of play."
+            "Crashes / episode is over the whole run. The end reward is the kept centre's: "
+            "a step after which the centre drove worse than the best kept was taken back "
+            "(task.safeguard; steps taken back: how often). Paper: GTA V, hours of play."
         ],
     )
     cases = [c for c in FOUR_CASES if c in runs] + sorted(set(runs) - set(FOUR_CASES))
@@ -234,6 +237,7 @@ def table3(client: MlflowClient, preset: str, paper: dict) -> Table:
                 prefix + fmt(m.get(f"{key}lane_violations"), ",.0f"),
                 f"{fmt(m.get('adapt/initial_centre_reward_pct'), '.1f')} → "
                 f"{fmt(m.get('adapt/final_centre_reward_pct'), '.1f')}",
+                fmt(m.get("adapt/total_undone_steps"), ".0f"),
                 fmt(p.get("wall_clock_h"), ","),
                 fmt(p.get("crashes"), ","),
                 fmt(p.get("lane_violations"), ","),
