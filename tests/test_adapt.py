@@ -219,6 +219,17 @@ def test_the_safeguard_takes_back_a_step_that_made_the_centre_worse(tmp_path):
     assert life.counters.episodes == 3 * 4 + 4 * 2
 
 
+def test_a_step_taken_back_takes_adams_moments_back_too(tmp_path):
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="adam"))
+    # Kept, taken back, and the run stops on the centre kept at the start.
+    state, life = adapt(
+        optimizer, 5, ScriptedBackend([50, 40]), guarded_plan(1), 0, Checkpointer(tmp_path)
+    )
+    assert life.undone_steps == 1
+    assert np.array_equal(state.theta, np.zeros(5))
+    assert np.array_equal(state.adam_m, np.zeros(5)) and np.array_equal(state.adam_v, np.zeros(5))
+
+
 def test_without_the_safeguard_every_step_is_kept(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
     rollouts = ScriptedBackend([50, 40, 60, 55])
@@ -407,7 +418,8 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
         life["centre_rewards"]
     )
     assert metrics["adapt/initial_centre_reward_pct"] == life["centre_rewards"][0]
-    assert metrics["adapt/final_centre_reward_pct"] == life["centre_rewards"][-1]
+    assert metrics["adapt/final_centre_reward_pct"] == life["kept_rewards"][-1]
+    assert metrics["adapt/last_driven_centre_reward_pct"] == life["centre_rewards"][-1]
     # The adapted policy is a checkpoint that loads like a BC one (task=evaluate drives it).
     adapted = BehaviouralCloning.load_from_checkpoint(result["policy"], weights_only=True)
     assert sum(p.numel() for p in adapted.parameters()) == metrics["adapt/params"]

@@ -39,9 +39,11 @@ class SafeguardConfig:
 
     At the top of each iteration the centre drives its fixed episodes. When its reward % falls
     more than `tolerance` points below the best centre kept so far, the loop goes back to the
-    last centre it kept and multiplies the step size by `shrink`, so the next step is shorter
-    and along new directions. The episodes of the step taken back still count in the lifetime.
-    `enabled=false`: every step is kept (the paper's loop).
+    last centre it kept (with Adam, its moments as they were then) and multiplies the step size
+    by `shrink`, so the next step is shorter and along new directions. With `tolerance` > 0 the
+    centre kept may be up to `tolerance` points below the best, never further. The episodes of
+    a step taken back still count in the lifetime, and its iteration in the budget; the step
+    scale only shrinks. `enabled=false`: every step is kept (the paper's loop).
     """
 
     enabled: bool = True

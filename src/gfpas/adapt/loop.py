@@ -154,8 +154,10 @@ def adapt(
     return state, hooks.lifetime
 
 
-# The key of ESState.extra that holds the centre the safeguard kept last.
-_KEPT = "kept_theta"
+# The optimizer's arrays the safeguard keeps with the centre it kept last (Adam's moments too,
+# so a step taken back does not leave its estimate in them), and their ESState.extra keys.
+_KEPT_ARRAYS = ("theta", "adam_m", "adam_v")
+_KEPT = "kept_"
 
 
 class _AdaptHooks(es_loop.Hooks):
@@ -178,17 +180,19 @@ class _AdaptHooks(es_loop.Hooks):
         self.centre = centre_jobs(seed, plan.reward_on, plan.centre_episodes)
         self.lifetime = Lifetime()
         self.centre_reward = float("nan")
-        self.kept: np.ndarray | None = None
+        self.kept: dict[str, np.ndarray] = {}
 
     def restore(self, state: ESState) -> None:
         self.lifetime = Lifetime.from_json(state.extra.get("lifetime"))
-        self.kept = state.extra.get(_KEPT)
+        self.kept = {
+            name: state.extra[_KEPT + name] for name in _KEPT_ARRAYS if _KEPT + name in state.extra
+        }
 
     def extra(self) -> dict:
-        extra = {"lifetime": self.lifetime.to_json()}
-        if self.kept is not None:
-            extra[_KEPT] = self.kept
-        return extra
+        return {
+            "lifetime": self.lifetime.to_json(),
+            **{_KEPT + name: array for name, array in self.kept.items()},
+        }
 
     def before_step(self, state: ESState) -> tuple[ESState, bool]:
         # One member per centre episode, so they drive in lockstep and split across workers.
@@ -232,12 +236,15 @@ class _AdaptHooks(es_loop.Hooks):
                 max(kept),
                 state.step_scale * guard.shrink,
             )
-            return state.replace(
-                theta=self.kept.copy(), step_scale=state.step_scale * guard.shrink
-            ), True
+            kept_state = {name: array.copy() for name, array in self.kept.items()}
+            return state.replace(**kept_state, step_scale=state.step_scale * guard.shrink), True
         kept.append(self.centre_reward)
         if guard.enabled:
-            self.kept = state.theta.copy()
+            self.kept = {
+                name: getattr(state, name).copy()
+                for name in _KEPT_ARRAYS
+                if getattr(state, name) is not None
+            }
         return state, False
 
     def after_step(self, state, info, evaluated, previous) -> bool:

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from mlflow.tracking import MlflowClient
 
 from gfpas.report.runs import tag
+from gfpas.report.table import fmt
 from gfpas.report.tables import (
     SETTINGS,
     _settings_runs,
@@ -106,16 +107,23 @@ def demo_adapts(client: MlflowClient, preset: str) -> Claim:
         converged = m.get("adapt/converged") == 1.0
         passed = converged and end - start >= ADAPT_GAIN_POINTS
         ok = passed if ok is None else ok and passed
+        held_out = (
+            m.get("adapt/initial_target_reward_pct"),
+            m.get("adapt/final_target_reward_pct"),
+        )
         parts.append(
             f"{model}: centre target reward {start:.1f} → {end:.1f} % "
             f"({end - start:+.1f} points), {'converged' if converged else 'not converged'} "
-            f"after {m.get('adapt/centre_iterations', 0) - 1:.0f} iterations"
+            f"after {m.get('adapt/centre_iterations', 0) - 1:.0f} iterations, "
+            f"{m.get('adapt/total_undone_steps', 0):.0f} steps taken back; held-out target "
+            f"test episodes {fmt(held_out[0], '.1f')} → {fmt(held_out[1], '.1f')} %"
         )
     return Claim(
         "Sec. 4.3 / Table 3",
         "a demonstration-initialised policy adapts to the target domain and converges (our "
         f"bar: the centre's target reward rises ≥ {ADAPT_GAIN_POINTS:.0f} points and reaches "
-        "the convergence level)",
+        "the convergence level; the centre's episodes also decide which steps the safeguard "
+        "keeps, so the held-out test episodes are the unselected check)",
         _verdict(ok),
         "; ".join(parts) or "no four-case runs with demonstrations in this store.",
     )

@@ -23,20 +23,25 @@ def _moving_average(values: list[float], window: int) -> list[float]:
 
 
 def adaptation_figures(runs: dict, out_dir: Path, client: MlflowClient, window: int = 10):
-    """The centre's reward % per iteration (the adaptation curve), Fig. 4 (the perturbed
+    """The centre's reward % per iteration (the adaptation curve: each centre driven, and the
+    one the safeguard kept), Fig. 4 (the perturbed
     policies' reward % per episode, averaged over `window` episodes) and crashes vs steps."""
-    rewards, crashes, centre = {}, {}, {}
+    rewards, crashes, centre, kept = {}, {}, {}, {}
     for (model, init), run in sorted(runs.items()):
         label = f"{model}, {'w.' if init == 'demo' else 'w.o.'} demo"
         episodes, values = metric_history(client, run, "adapt_episode/reward_pct")
         rewards[label] = (episodes, _moving_average(values, window))
         centre[label] = metric_history(client, run, "adapt/centre_reward_pct")
+        kept[label] = metric_history(client, run, "adapt/kept_centre_reward_pct")
         steps = dict(zip(*metric_history(client, run, "adapt/env_steps"), strict=True))
         iterations, counts = metric_history(client, run, "adapt/cumulative_crashes")
         crashes[label] = ([steps[i] for i in iterations], counts)
     return [
         line_plot(
-            [("centre policy's reward % (fixed target episodes)", centre)],
+            [
+                ("centre policy's reward % (fixed target episodes)", centre),
+                ("kept centre's reward % (steps taken back undone)", kept),
+            ],
             "iteration",
             out_dir / "centre_reward_vs_iteration.png",
             "Adaptation curve: the centre policy in the target domain",

@@ -13,7 +13,8 @@ METRICS: dict[str, str] = {
     "es/max_value": "Largest of the iteration's 2K measurements y±.",
     "es/best_value": "Largest measurement seen so far in the run (over all perturbed candidates).",
     "es/gradient_norm": "Euclidean norm of the gradient estimate before the update rule.",
-    "es/step_size": "Gain a_k of the iteration (SGD step, or Adam's learning rate).",
+    "es/step_size": "Step size of the iteration: the gain a_k times the run's step scale (SGD "
+    "step, or Adam's learning rate; adaptation's safeguard shrinks the scale).",
     "es/perturbation_size": "Gain c_k: candidates are θ ± c_k·Δ (task=search with "
     "task.locality: c_k adapted to how many members decode a different child).",
     "es/evaluations": "Objective evaluations so far in the run (2K per iteration).",
