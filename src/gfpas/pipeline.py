@@ -52,7 +52,6 @@ def stages(networks: str = "searched") -> list[tuple[str, list[str]]]:
             "closed-loop evaluation of the BC policies in the source and the target, Table 2",
             ["task=evaluate", f"model={models}", "domain=source,target", "-m"],
         ),
-        ("noise ablation, Fig. 3b", ["+experiment=noise_ablation", "-m"]),
         (
             "four-case adaptation study, Table 3",
             ["+experiment=four_case", f"model=bojarski,{large}", "-m"],
@@ -61,6 +60,8 @@ def stages(networks: str = "searched") -> list[tuple[str, list[str]]]:
             "adaptation reward settings, Tables 4-5",
             ["+experiment=adapt_settings", f"model={large}", "-m"],
         ),
+        # Last of the studies: it depends on none of the others, and takes longest at quick.
+        ("noise ablation, Fig. 3b", ["+experiment=noise_ablation", "-m"]),
         ("report", ["task=report"]),
     ]
 
