@@ -33,16 +33,22 @@ from gfpas.app import CONF_DIR
 from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.search import grammar
 from gfpas.search.controller import Controller
+from gfpas.search.fit import Fit
 from gfpas.search.surrogate import SurrogateEvaluator
 from gfpas.search.tally import Tally
 from gfpas.tasks.search import run_strategy
 
-# Name → overrides of `+experiment=search_small`; es-sample: the ES with sampled decoding.
+# Name → overrides of `+experiment=search_small`; es-sample: the ES with sampled decoding;
+# *-all: decoding every option of the space (task.trainable_only=false), children that
+# collapse or are over the budget included.
 STRATEGIES = {
     "es": ["task.strategy=es"],
     "es-sample": ["task.strategy=es", "task.controller.decoding=sample"],
     "random": ["task.strategy=random"],
     "evolution": ["task.strategy=evolution"],
+    "es-all": ["task.strategy=es", "task.trainable_only=false"],
+    "random-all": ["task.strategy=random", "task.trainable_only=false"],
+    "evolution-all": ["task.strategy=evolution", "task.trainable_only=false"],
 }
 CHECKPOINTS = (25, 50, 100, 200)
 SURROGATE_SEED_OFFSET = 1000
@@ -77,9 +83,11 @@ def locality(optimizer: str, depths: tuple[int, ...], centres: int) -> list[str]
     """Table 1's rows for one optimizer config ("" for the search's own)."""
     cfg = search_config(f"optimizer={optimizer}") if optimizer else search_config()
     space = OmegaConf.to_object(cfg.search_space)
-    controller = Controller(space, OmegaConf.to_object(cfg.task.controller))
+    reward = OmegaConf.to_object(cfg.reward)
+    fit = Fit(space, reward.param_budget) if cfg.task.trainable_only else None
+    controller = Controller(space, OmegaConf.to_object(cfg.task.controller), fit)
     engine = GradientFreeOptimizer(OmegaConf.to_object(cfg.optimizer))
-    evaluator = SurrogateEvaluator(space, OmegaConf.to_object(cfg.reward), SURROGATE_SEED_OFFSET)
+    evaluator = SurrogateEvaluator(space, reward, SURROGATE_SEED_OFFSET)
     rows = []
     for depth in depths:
         decisions, changed, moved = [], [], []
@@ -171,7 +179,7 @@ def main() -> None:
         f"{args.budget} on the same seed (never: counted as {args.budget + 1})"
     )
     header = " ".join(f"{f'N={n}':>17}" for n in checkpoints)
-    print(f"{'strategy':<10} {header} {f'to random@{args.budget}':>16} {'reached':>8} {'s':>6}")
+    print(f"{'strategy':<13} {header} {f'to random@{args.budget}':>16} {'reached':>8} {'s':>6}")
     for strategy, curve in curves.items():
         cells = " ".join(
             f"{curve[:, n - 1].mean():>8.5f} ± {curve[:, n - 1].std():.5f}" for n in checkpoints
@@ -179,7 +187,7 @@ def main() -> None:
         reached = curve >= target[:, None]
         needed = np.where(reached.any(axis=1), reached.argmax(axis=1) + 1, args.budget + 1)
         print(
-            f"{strategy:<10} {cells} {needed.mean():>16.1f} "
+            f"{strategy:<13} {cells} {needed.mean():>16.1f} "
             f"{f'{reached.any(axis=1).sum()}/{args.seeds}':>8} {seconds[strategy]:>6.1f}"
         )
 

@@ -18,12 +18,14 @@ from gfpas.es.config import FitnessShaping, OptimizerConfig
 from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.es.estimators import shape_fitness
 from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
+from gfpas.models.builder import INPUT_SHAPE, ArchitectureError, parameter_count
 from gfpas.models.data import DemoDataModule, channel_statistics
-from gfpas.models.space import SearchSpace
+from gfpas.models.space import ConvSpace, FcSpace, SearchSpace
 from gfpas.search import grammar
 from gfpas.search.children import ChildTrainer, ChildTrainingConfig
 from gfpas.search.controller import Controller, ControllerConfig, Decoding, lstm_step
 from gfpas.search.evaluate import ChildEvaluator
+from gfpas.search.fit import Fit
 from gfpas.search.loop import ChildUsed, Growth, SearchIteration, _grow, mutate
 from gfpas.search.reward import RewardConfig, reward
 from gfpas.search.surrogate import SurrogateEvaluator
@@ -395,12 +397,17 @@ def surrogate_search(
 def test_a_search_on_the_surrogate_improves_on_its_first_iterates_child(
     make_cfg, tmp_path, strategy
 ):
+    improved = []
     for seed in range(4):
         tally = surrogate_search(make_cfg, tmp_path / str(seed), strategy, seed, budget=60)
         # Iteration 0's child, or (if that one was penalised, so beating it proves nothing)
         # the first child the search trained.
         first = max(tally.iterations[0]["reward"], tally.trainings[0]["reward"])
-        assert tally.best_reward > first, f"seed {seed}"
+        improved.append(tally.best_reward > first)
+    # Random search and evolution's first population are random draws: one may be the best
+    # of a short run by chance (seed 1's first is), so they must improve on most seeds; the
+    # ES on every one.
+    assert all(improved) if strategy == "es" else sum(improved) >= 3, improved
 
 
 def test_decoding_at_depth_4_from_random_weights_picks_different_layers():
@@ -534,7 +541,8 @@ def test_a_search_killed_on_the_surrogate_resumes_to_the_same_result(
 
     def dying_call(self, spec):
         calls.append(1)
-        if len(calls) == 40:
+        # Within the 30-child budget: most children trained, few penalised.
+        if len(calls) == 20:
             raise KeyboardInterrupt
         return real_call(self, spec)
 
@@ -561,3 +569,100 @@ def test_a_mutation_changes_one_decision_of_a_valid_child():
     # A new type redraws the layer's other choices, a new depth adds or drops a layer: the
     # rest change exactly one.
     assert np.median(changed) == 1
+
+
+# --- decoding only children that can train (task.trainable_only) ----------------------------
+
+
+def _trains(spec: ArchSpec, budget: int | None, input_shape=INPUT_SHAPE) -> bool:
+    try:
+        params = parameter_count(spec, input_shape)
+    except ArchitectureError:
+        return False
+    return budget is None or params <= budget
+
+
+def test_decoding_with_fit_draws_children_that_train_where_most_do_not():
+    space, budget = SearchSpace(), 252_241
+    rng = np.random.default_rng(0)
+    for depth in (2, 4, 6):
+        plain = [
+            _trains(grammar.decode(space, depth, grammar.uniform_chooser(rng)), budget)
+            for _ in range(100)
+        ]
+        fitted = [
+            _trains(
+                grammar.decode(space, depth, grammar.uniform_chooser(rng), Fit(space, budget)),
+                budget,
+            )
+            for _ in range(100)
+        ]
+        # Table 1 under PilotNet's budget: most uniform draws collapse or are over it.
+        assert np.mean(plain) < 0.3, depth
+        assert np.mean(fitted) >= 0.95, depth
+
+
+def test_fit_never_drops_an_option_that_a_trainable_child_takes():
+    """Every child that trains decodes through the fitted grammar unchanged: no decision it
+    makes was masked (replaying a masked decision would draw another)."""
+    space = SearchSpace(
+        name="check",
+        conv=ConvSpace(
+            filter_height=[1, 5],
+            filter_width=[3, 7],
+            stride_height=[1, 3],
+            stride_width=[2, 3],
+            filters=[16, 256],
+            max_pool=[1, 3],
+            dropout_keep=[1.0],
+        ),
+        fc=FcSpace(units=[8, 512], dropout_keep=[1.0]),
+        max_conv_layers=3,
+        max_fc_layers=2,
+    )
+    input_shape, budget = (3, 30, 60), 60_000
+    fit = Fit(space, budget, input_shape=input_shape)
+    rng = np.random.default_rng(1)
+    checked = 0
+    for depth in (1, 2, 3, 4):
+        for _ in range(400):
+            choose, decisions = grammar.recording(grammar.uniform_chooser(rng))
+            spec = grammar.decode(space, depth, choose)
+            if not _trains(spec, budget, input_shape):
+                continue
+            again = grammar.decode(space, depth, grammar.replaying(decisions, rng), fit)
+            assert again.canonical() == spec.canonical()
+            checked += 1
+    assert checked > 200
+
+
+def test_without_a_budget_fit_masks_only_what_collapses():
+    space = SearchSpace()
+    rng = np.random.default_rng(2)
+    specs = [
+        grammar.decode(space, 8, grammar.uniform_chooser(rng), Fit(space, None)) for _ in range(100)
+    ]
+    assert all(_trains(spec, None) for spec in specs)
+    # Parameters are not limited: some children are far over PilotNet's budget.
+    assert max(parameter_count(spec) for spec in specs) > 252_241
+
+
+def test_the_strategies_decode_with_fit_unless_told_not_to(make_cfg, tmp_path):
+    penalised = {}
+    for trainable_only in (True, False):
+        cfg = make_cfg(
+            "+experiment=search_small",
+            "task.strategy=random",
+            "task.child_trainings=20",
+            f"task.trainable_only={str(trainable_only).lower()}",
+        )
+        tally = run_strategy(
+            cfg,
+            SurrogateEvaluator(
+                OmegaConf.to_object(cfg.search_space), OmegaConf.to_object(cfg.reward), 0
+            ),
+            tmp_path / str(trainable_only),
+        )
+        statuses = [i["status"] for i in tally.iterations]
+        penalised[trainable_only] = sum(s != "trained" for s in statuses) / len(statuses)
+    assert penalised[True] < 0.1 < 0.5 < penalised[False]

@@ -32,6 +32,8 @@ child:
 child_trainings: ${preset.search_child_trainings}
 max_iterations: ${preset.search_iterations}
 start_depth: 1
+# Decode only children that can be trained (no collapsing map, within reward.param_budget).
+trainable_only: true
 max_depth: null
 window: 5
 tolerance: 1.0e-4

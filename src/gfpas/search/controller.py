@@ -18,6 +18,7 @@ from gfpas.models.arch import ArchSpec
 from gfpas.models.space import SearchSpace
 from gfpas.search import grammar
 from gfpas.search.config import ControllerConfig, Decoding
+from gfpas.search.fit import Fit
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
@@ -56,9 +57,11 @@ class Controller:
     every step, the heads' biases decide, and greedy decoding repeats one layer at every depth.
     """
 
-    def __init__(self, space: SearchSpace, cfg: ControllerConfig) -> None:
+    def __init__(self, space: SearchSpace, cfg: ControllerConfig, fit: Fit | None = None) -> None:
         self.space = space
         self.cfg = cfg
+        # With a Fit, only options after which the child can be trained are decoded.
+        self.fit = fit
         self.sizes = grammar.heads(space)
         self.positions = grammar.max_depth(space)
         h = cfg.hidden
@@ -141,4 +144,4 @@ class Controller:
             return index
 
         record, decisions = grammar.recording(choose)
-        return grammar.decode(self.space, depth, record), decisions
+        return grammar.decode(self.space, depth, record, self.fit), decisions

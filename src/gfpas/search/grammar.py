@@ -16,6 +16,7 @@ import numpy as np
 
 from gfpas.models.arch import ArchSpec, ConvLayer, FcLayer
 from gfpas.models.space import SearchSpace
+from gfpas.search.fit import Fit
 
 LAYER_TYPES = ("conv", "fc")
 CONV_KEYS = tuple(f.name for f in fields(ConvLayer))
@@ -39,8 +40,9 @@ def max_depth(space: SearchSpace) -> int:
     return space.max_conv_layers + space.max_fc_layers
 
 
-def decode(space: SearchSpace, depth: int, choose: Chooser) -> ArchSpec:
-    """An ArchSpec of `depth` layers (capped at the space's maximum), built by `choose`."""
+def decode(space: SearchSpace, depth: int, choose: Chooser, fit: Fit | None = None) -> ArchSpec:
+    """An ArchSpec of `depth` layers (capped at the space's maximum), built by `choose`; with
+    `fit`, only options after which the child can still be trained are offered."""
     spec = ArchSpec()
     depth = min(depth, max_depth(space))
     for placed in range(depth):
@@ -49,12 +51,19 @@ def decode(space: SearchSpace, depth: int, choose: Chooser) -> ArchSpec:
         allowed = np.array(
             [not spec.fc and len(spec.conv) < space.max_conv_layers, depth - placed <= fc_room]
         )
+        here = None if fit is None else fit.at(spec, depth)
+        if here is not None:
+            allowed = here.types(allowed, LAYER_TYPES)
         kind = LAYER_TYPES[choose("type", allowed)]
         choices = space.conv if kind == "conv" else space.fc
         values = {}
         for key in CONV_KEYS if kind == "conv" else FC_KEYS:
             options = list(getattr(choices, key))
-            values[key] = options[choose(f"{kind}.{key}", np.ones(len(options), dtype=bool))]
+            if here is None:
+                offered = np.ones(len(options), dtype=bool)
+            else:
+                offered = here.options(kind, values, key, options)
+            values[key] = options[choose(f"{kind}.{key}", offered)]
         if kind == "conv":
             spec.conv.append(ConvLayer(**values))
         else:

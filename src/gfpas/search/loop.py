@@ -42,6 +42,7 @@ from gfpas.search import grammar
 from gfpas.search.config import EvolutionConfig, LocalityConfig
 from gfpas.search.controller import Controller, Decoding
 from gfpas.search.evaluate import Evaluation, Evaluator
+from gfpas.search.fit import Fit
 from gfpas.search.tally import Tally
 
 
@@ -191,6 +192,7 @@ class _SearchHooks(es_loop.Hooks):
         the budget runs out inside the population, which is then not told."""
         controller, tally, depth = self.controller, self.tally, self.extra_state["depth"]
         self.used = len(tally.trainings)
+
         sampled = controller.cfg.decoding is Decoding.sample
         self.center_spec, center_made = controller.decode_decisions(
             state.theta, depth, seed=state.iteration
@@ -304,11 +306,11 @@ def _grow(extra: dict, tally: Tally, growth: Growth, iteration: int) -> None:
 
 
 def _random_child(
-    space: SearchSpace, max_depth: int, rng: np.random.Generator
+    space: SearchSpace, max_depth: int, rng: np.random.Generator, fit: Fit | None
 ) -> tuple[ArchSpec, grammar.Decisions]:
     depth = int(rng.integers(1, max_depth + 1))
     choose, decisions = grammar.recording(grammar.uniform_chooser(rng))
-    return grammar.decode(space, depth, choose), decisions
+    return grammar.decode(space, depth, choose, fit), decisions
 
 
 def random_search(
@@ -321,6 +323,7 @@ def random_search(
     progress_every_s: float,
     observe: Observer = ignore_records,
     lookahead: int = 1,
+    fit: Fit | None = None,
 ) -> Tally:
     """One child per step. `budget.max_iterations` caps the draws, so a space where most
     children are penalised (never trained) still ends. `lookahead` > 1: the next that many
@@ -330,7 +333,7 @@ def random_search(
     def propose(
         rng: np.random.Generator, population: list[dict]
     ) -> tuple[ArchSpec, grammar.Decisions]:
-        return _random_child(space, max_depth, rng)
+        return _random_child(space, max_depth, rng, fit)
 
     return _child_per_step(
         "random search",
@@ -458,24 +461,33 @@ def _new_within_budget(
 
 
 def mutate(
-    space: SearchSpace, decisions: grammar.Decisions, max_depth: int, rng: np.random.Generator
+    space: SearchSpace,
+    decisions: grammar.Decisions,
+    max_depth: int,
+    rng: np.random.Generator,
+    fit: Fit | None = None,
 ) -> tuple[ArchSpec, grammar.Decisions]:
     """A child one decision away from the child `decisions` make: one of its decisions (a
     layer's type or a hyper-parameter) set to another option, or its depth moved by one (a
     last layer drawn uniformly, or the last layer dropped), each equally likely. Decisions that
     the change makes impossible (conv layers after a layer turned fc) are drawn uniformly.
     A change the grammar undoes (a type it does not allow there) is drawn again, up to 100
-    times (a space may hold a single child)."""
-    child = _change_one(space, decisions, max_depth, rng)
+    times (a space may hold a single child). With `fit`, a changed option after which the
+    child cannot train is replaced as one the grammar no longer allows."""
+    child = _change_one(space, decisions, max_depth, rng, fit)
     for _ in range(99):
         if child[1] != decisions:
             break
-        child = _change_one(space, decisions, max_depth, rng)
+        child = _change_one(space, decisions, max_depth, rng, fit)
     return child
 
 
 def _change_one(
-    space: SearchSpace, decisions: grammar.Decisions, max_depth: int, rng: np.random.Generator
+    space: SearchSpace,
+    decisions: grammar.Decisions,
+    max_depth: int,
+    rng: np.random.Generator,
+    fit: Fit | None,
 ) -> tuple[ArchSpec, grammar.Decisions]:
     sizes = grammar.heads(space)
     choices = [(layer, head) for layer, made in enumerate(decisions) for head in made]
@@ -491,7 +503,7 @@ def _change_one(
         others = [i for i in range(sizes[head]) if i != decisions[layer][head]]
         edited[layer][head] = int(rng.choice(others))
     choose, made = grammar.recording(grammar.replaying(edited[:depth], rng))
-    return grammar.decode(space, depth, choose), made
+    return grammar.decode(space, depth, choose, fit), made
 
 
 def evolution_search(
@@ -505,6 +517,7 @@ def evolution_search(
     progress_every_s: float,
     observe: Observer = ignore_records,
     lookahead: int = 1,
+    fit: Fit | None = None,
 ) -> Tally:
     """Aging evolution, one child per step; `budget.max_iterations` caps the steps (penalised
     children and children found again included), as it caps random search's draws. The first
@@ -515,10 +528,10 @@ def evolution_search(
         rng: np.random.Generator, population: list[dict]
     ) -> tuple[ArchSpec, grammar.Decisions]:
         if len(population) < cfg.population:
-            return _random_child(space, max_depth, rng)
+            return _random_child(space, max_depth, rng, fit)
         drawn = rng.integers(len(population), size=cfg.sample)
         parent = max((population[int(i)] for i in drawn), key=lambda member: member["reward"])
-        return mutate(space, parent["decisions"], max_depth, rng)
+        return mutate(space, parent["decisions"], max_depth, rng, fit)
 
     return _child_per_step(
         "evolution",

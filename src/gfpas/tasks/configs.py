@@ -235,6 +235,11 @@ class SearchTaskConfig:
     # this many iterations (penalised children included).
     max_iterations: int = "${preset.search_iterations}"  # type: ignore[assignment]
     start_depth: int = 1
+    # Decoding offers only options after which the child can still be trained: its feature
+    # map does not collapse and it can stay within reward.param_budget (gfpas.search.fit).
+    # false: every option of the space, as the paper's controller (most children at depth 3-5
+    # are then penalised).
+    trainable_only: bool = True
     # null: as deep as the search space allows.
     max_depth: int | None = None
     # A depth has converged when the best reward of its last `window` iterations beats the

@@ -35,6 +35,7 @@ from gfpas.search import grammar
 from gfpas.search.children import ChildTrainer, ChildTrainingConfig
 from gfpas.search.controller import Controller
 from gfpas.search.evaluate import ChildEvaluator, ChildTraining, Evaluator
+from gfpas.search.fit import Fit
 from gfpas.search.loop import (
     Budget,
     ChildUsed,
@@ -120,10 +121,12 @@ def run_strategy(
     task = cfg.task
     space: SearchSpace = OmegaConf.to_object(cfg.search_space)
     max_depth = task.max_depth or grammar.max_depth(space)
+    reward_cfg: RewardConfig = OmegaConf.to_object(cfg.reward)
+    fit = Fit(space, reward_cfg.param_budget) if task.trainable_only else None
     if task.strategy is Strategy.es:
         optimizer_cfg: OptimizerConfig = OmegaConf.to_object(cfg.optimizer)
         return es_search(
-            Controller(space, OmegaConf.to_object(task.controller)),
+            Controller(space, OmegaConf.to_object(task.controller), fit),
             GradientFreeOptimizer(optimizer_cfg),
             evaluator,
             Budget(task.child_trainings, task.max_iterations),
@@ -151,6 +154,7 @@ def run_strategy(
             cfg.progress_every_s,
             observe,
             lookahead,
+            fit,
         )
     return evolution_search(
         space,
@@ -163,6 +167,7 @@ def run_strategy(
         cfg.progress_every_s,
         observe,
         lookahead,
+        fit,
     )
 
 
