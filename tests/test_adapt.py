@@ -219,6 +219,29 @@ def test_the_safeguard_takes_back_a_step_that_made_the_centre_worse(tmp_path):
     assert life.counters.episodes == 3 * 4 + 4 * 2
 
 
+def test_after_a_step_kept_the_step_grows_back_but_never_past_the_schedules(tmp_path):
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+    # Taken back (40), then kept twice (60, 65): the step halves, then doubles back to 1.
+    plan = AdaptPlan(
+        ("target",), 1, 2, 3, ConvergenceConfig(), True, SafeguardConfig(shrink=0.5, grow=2.0)
+    )
+    records = []
+    adapt(
+        optimizer,
+        5,
+        ScriptedBackend([50, 40, 60, 65]),
+        plan,
+        0,
+        Checkpointer(tmp_path),
+        observe=records.append,
+    )
+    drives = [r for r in records if isinstance(r, CentreDriven)]
+    assert [r.undone for r in drives] == [False, True, False, False]
+    assert [r.step_scale for r in drives] == [1.0, 0.5, 1.0, 1.0]
+    steps = [r for r in records if isinstance(r, AdaptStep)]
+    assert [r.info.step_size for r in steps] == pytest.approx([0.01, 0.005, 0.01])
+
+
 def test_a_step_taken_back_takes_adams_moments_back_too(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="adam"))
     # Kept, taken back, and the run stops on the centre kept at the start.
@@ -269,6 +292,8 @@ def test_a_bad_safeguard_value_names_the_key():
         SafeguardConfig(shrink=0)
     with pytest.raises(ValueError, match=r"task\.safeguard\.tolerance=-1"):
         SafeguardConfig(tolerance=-1)
+    with pytest.raises(ValueError, match=r"task\.safeguard\.grow=0\.5 .*>= 1"):
+        SafeguardConfig(grow=0.5)
 
 
 def test_layer_relative_perturbations_scale_with_each_layers_weights():

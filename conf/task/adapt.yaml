@@ -32,5 +32,7 @@ safeguard:
   enabled: true
   tolerance: 0.0
   shrink: 0.5
+  # After a step kept: step size × grow, up to the schedule's (1: it only shrinks).
+  grow: 1.0
 rollout: lockstep
 scene_condition: rain_night

@@ -42,13 +42,16 @@ class SafeguardConfig:
     last centre it kept (with Adam, its moments as they were then) and multiplies the step size
     by `shrink`, so the next step is shorter and along new directions. With `tolerance` > 0 the
     centre kept may be up to `tolerance` points below the best, never further. The episodes of
-    a step taken back still count in the lifetime, and its iteration in the budget; the step
-    scale only shrinks. `enabled=false`: every step is kept (the paper's loop).
+    a step taken back still count in the lifetime, and its iteration in the budget. After a
+    step kept, the step size is multiplied by `grow`, never above the schedule's (1: it only
+    shrinks), so a run that took steps back can lengthen them again once they keep working.
+    `enabled=false`: every step is kept (the paper's loop).
     """
 
     enabled: bool = True
     tolerance: float = 0.0
     shrink: float = 0.5
+    grow: float = 1.0
 
     def __post_init__(self) -> None:
         if self.tolerance < 0:
@@ -57,6 +60,8 @@ class SafeguardConfig:
             )
         if not 0 < self.shrink <= 1:
             raise ValueError(f"task.safeguard.shrink={self.shrink!r} is not allowed: in (0, 1]")
+        if self.grow < 1:
+            raise ValueError(f"task.safeguard.grow={self.grow!r} is not allowed: must be >= 1")
 
 
 class Perturbation(str, Enum):

@@ -245,6 +245,7 @@ class _AdaptHooks(es_loop.Hooks):
                 for name in _KEPT_ARRAYS
                 if getattr(state, name) is not None
             }
+            state = state.replace(step_scale=min(1.0, state.step_scale * guard.grow))
         return state, False
 
     def after_step(self, state, info, evaluated, previous) -> bool:
