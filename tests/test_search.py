@@ -4,6 +4,7 @@ loops end to end on tiny real demonstrations, and resume."""
 from __future__ import annotations
 
 import json
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -666,3 +667,11 @@ def test_the_strategies_decode_with_fit_unless_told_not_to(make_cfg, tmp_path):
         statuses = [i["status"] for i in tally.iterations]
         penalised[trainable_only] = sum(s != "trained" for s in statuses) / len(statuses)
     assert penalised[True] < 0.1 < 0.5 < penalised[False]
+
+
+def test_a_controller_with_fit_pickles_and_decodes_the_same():
+    space = SearchSpace()
+    controller = Controller(space, ControllerConfig(), Fit(space, 252_241))
+    theta = controller.initial_weights(3)
+    before = controller.decode(theta, 4).canonical()
+    assert pickle.loads(pickle.dumps(controller)).decode(theta, 4).canonical() == before

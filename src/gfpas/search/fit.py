@@ -15,7 +15,6 @@ them.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 
@@ -51,7 +50,9 @@ class Fit:
             (tuple(conv.filter_width), tuple(conv.stride_width)),
         )
         self._pools = tuple(conv.max_pool)
-        self._smallest = lru_cache(maxsize=None)(self._smallest_uncached)
+        # (dim, n, size, stride, pool, more) → _smallest's answer; a plain dict, so a Fit
+        # pickles with its controller.
+        self._memo: dict[tuple, float] = {}
 
     # -- the map -----------------------------------------------------------------------------
 
@@ -66,12 +67,20 @@ class Fit:
                 out.update(conv // pool for pool in pools if pool <= conv)
         return out
 
-    def _smallest_uncached(
+    def _smallest(
         self, dim: int, n: int, size: int | None, stride: int | None, pool: int | None, more: int
     ) -> float:
         """The smallest a dimension of size `n` can be after one conv layer whose filter size,
         stride and pool are those given (None: any of the space's) and `more` layers of any
         choices, none collapsing; INFEASIBLE if there is no such path."""
+        key = (dim, n, size, stride, pool, more)
+        if key not in self._memo:
+            self._memo[key] = self._smallest_path(*key)
+        return self._memo[key]
+
+    def _smallest_path(
+        self, dim: int, n: int, size: int | None, stride: int | None, pool: int | None, more: int
+    ) -> float:
         sizes, strides = self._dims[dim]
         first = self._outputs(
             n,
