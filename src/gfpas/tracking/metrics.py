@@ -94,7 +94,8 @@ METRICS: dict[str, str] = {
     "driven one, or where the safeguard took the step back, the one kept before it.",
     "adapt/undone_steps": "Steps the safeguard has taken back so far (task.safeguard).",
     "adapt/step_scale": "The factor on the step size from this iteration on (1 until the "
-    "safeguard takes a step back; × task.safeguard.shrink each time it does).",
+    "safeguard takes a step back; × task.safeguard.shrink each time it does, × "
+    "task.safeguard.grow after a step kept, never above 1).",
     "adapt/centre_step_rms": "RMS of the iterate's move in this update, in the optimizer's "
     "coordinates (with layer_relative perturbations: in units of each layer's weight RMS).",
     "adapt/reward_pct": "Mean reward % of the iteration's perturbed policies (their score).",
