@@ -675,3 +675,20 @@ def test_a_controller_with_fit_pickles_and_decodes_the_same():
     theta = controller.initial_weights(3)
     before = controller.decode(theta, 4).canonical()
     assert pickle.loads(pickle.dumps(controller)).decode(theta, 4).canonical() == before
+
+
+def test_where_nothing_fits_the_budget_fit_still_keeps_the_map_from_collapsing():
+    # Three conv layers leave a 24×1×20 map; a fourth of these choices makes it 16×1×14. With
+    # pool 1 the child has 252,363 parameters (over the budget by 122), pools 2 and 3 collapse
+    # the map: the over-budget option stays, the collapsing ones do not.
+    fit = Fit(SearchSpace(), 252_241)
+    placed = ArchSpec(
+        conv=[
+            ConvLayer(7, 3, 3, 1, 32, 1, 0.3),
+            ConvLayer(7, 7, 1, 3, 128, 1, 0.5),
+            ConvLayer(5, 3, 2, 1, 24, 3, 0.3),
+        ]
+    )
+    chosen = dict(filter_height=1, filter_width=7, stride_height=3, stride_width=1, filters=16)
+    offered = fit.at(placed, 4).options("conv", chosen, "max_pool", [1, 2, 3])
+    assert offered.tolist() == [True, False, False]

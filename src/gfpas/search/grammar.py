@@ -3,8 +3,10 @@
 A layer is described by its type (conv or fc) and then by that type's hyper-parameters, each a
 pick from the search space's list. Conv layers come before fc layers and neither may exceed the
 space's maximum count (fc is offered only while the fc layers left can hold the rest of the
-depth), so every decoded ArchSpec lies in the space and has the asked depth. Whether its feature map
-collapses on the input is left to the builder: such a child gets a recorded penalty.
+depth), so every decoded ArchSpec lies in the space and has the asked depth. With a `Fit`
+(gfpas.search.fit), options after which the child cannot be trained (its feature map collapses,
+or it cannot stay within the parameter budget) are not offered either; without one, whether
+the map collapses is left to the builder, and such a child gets a recorded penalty.
 """
 
 from __future__ import annotations
