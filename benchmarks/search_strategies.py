@@ -33,10 +33,9 @@ from gfpas.app import CONF_DIR
 from gfpas.es.engine import GradientFreeOptimizer
 from gfpas.search import grammar
 from gfpas.search.controller import Controller
-from gfpas.search.fit import Fit
 from gfpas.search.surrogate import SurrogateEvaluator
 from gfpas.search.tally import Tally
-from gfpas.tasks.search import run_strategy
+from gfpas.tasks.search import decoding_fit, run_strategy
 
 # Name → overrides of `+experiment=search_small`; es-sample: the ES with sampled decoding;
 # *-all: decoding every option of the space (task.trainable_only=false), children that
@@ -83,11 +82,9 @@ def locality(optimizer: str, depths: tuple[int, ...], centres: int) -> list[str]
     """Table 1's rows for one optimizer config ("" for the search's own)."""
     cfg = search_config(f"optimizer={optimizer}") if optimizer else search_config()
     space = OmegaConf.to_object(cfg.search_space)
-    reward = OmegaConf.to_object(cfg.reward)
-    fit = Fit(space, reward.param_budget) if cfg.task.trainable_only else None
-    controller = Controller(space, OmegaConf.to_object(cfg.task.controller), fit)
+    controller = Controller(space, OmegaConf.to_object(cfg.task.controller), decoding_fit(cfg))
     engine = GradientFreeOptimizer(OmegaConf.to_object(cfg.optimizer))
-    evaluator = SurrogateEvaluator(space, reward, SURROGATE_SEED_OFFSET)
+    evaluator = SurrogateEvaluator(space, OmegaConf.to_object(cfg.reward), SURROGATE_SEED_OFFSET)
     rows = []
     for depth in depths:
         decisions, changed, moved = [], [], []

@@ -6,11 +6,11 @@ a completion of the asked depth that trains. The answer is optimistic, never wro
 way: an option is dropped only if no completion can fit. Each term of the parameter count of
 the best completion is bounded on its own (the remaining conv layers cost their smallest
 filters, yet shrink the map as far as any choices can), so a child decoded this way can still
-end over the budget, where the bound was loose: when no option is left within it, the options
+end over the budget where the bound was loose. When no option is left within it, the options
 whose map does not collapse are offered (17 of 2,000 uniform draws of Table 1's children at
 depths 1-12, under PilotNet's budget, ended over it so, and none collapsed); when every option
-collapses, all are. The reward's penalty then
-applies as before.
+collapses, all are. The reward's penalty then applies as before.
+
 Without this, 80-92 % of uniform draws of Table 1's children at depth 3-5 are penalised under
 PilotNet's budget (docs/search.md), and a search at those depths spends its iterations among
 them.
@@ -46,7 +46,8 @@ class Fit:
         self.input_shape = input_shape
         conv = space.conv
         self.min_filters = min(conv.filters)
-        self.min_kernel = min(conv.filter_height) * min(conv.filter_width)
+        self.min_height, self.min_width = min(conv.filter_height), min(conv.filter_width)
+        self.min_kernel = self.min_height * self.min_width
         self.min_units = min(space.fc.units)
         # Per dimension (height, width): the filter sizes and strides, and the pools.
         self._dims = (
@@ -128,8 +129,9 @@ class Fit:
         (the others free) on a `channels`×`height`×`width` map to the head, with `rest` layers
         after it, at most `conv_room` of them conv and `fc_room` fc; INFEASIBLE if every such
         completion collapses."""
-        heights, widths = self.space.conv.filter_height, self.space.conv.filter_width
-        kernel = chosen.get("filter_height", min(heights)) * chosen.get("filter_width", min(widths))
+        kernel = chosen.get("filter_height", self.min_height) * chosen.get(
+            "filter_width", self.min_width
+        )
         filters = chosen.get("filters", self.min_filters)
         own = kernel * channels * filters + filters
         pool = chosen.get("max_pool")

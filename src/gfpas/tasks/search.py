@@ -112,6 +112,14 @@ def log_search_record(record: SearchRecord) -> None:
         mlflow.set_tag(tag_names.SEARCH_CURRENT_ARCH, evaluation.arch)
 
 
+def decoding_fit(cfg: DictConfig) -> Fit | None:
+    """The trainability test decoding applies (task.trainable_only), or None."""
+    if not cfg.task.trainable_only:
+        return None
+    reward_cfg: RewardConfig = OmegaConf.to_object(cfg.reward)
+    return Fit(OmegaConf.to_object(cfg.search_space), reward_cfg.param_budget)
+
+
 def run_strategy(
     cfg: DictConfig, evaluator: Evaluator, state_dir: Path, observe: Observer = ignore_records
 ) -> Tally:
@@ -121,8 +129,7 @@ def run_strategy(
     task = cfg.task
     space: SearchSpace = OmegaConf.to_object(cfg.search_space)
     max_depth = task.max_depth or grammar.max_depth(space)
-    reward_cfg: RewardConfig = OmegaConf.to_object(cfg.reward)
-    fit = Fit(space, reward_cfg.param_budget) if task.trainable_only else None
+    fit = decoding_fit(cfg)
     if task.strategy is Strategy.es:
         optimizer_cfg: OptimizerConfig = OmegaConf.to_object(cfg.optimizer)
         return es_search(
