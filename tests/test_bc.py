@@ -82,7 +82,8 @@ def test_checkpoints_load_with_weights_only(make_cfg):
 
 
 def test_a_killed_training_resumes_from_its_last_checkpoint(tmp_path, run_cli, store):
-    args = [*TINY, "task.epochs=200", "task.eval_episodes=0"]
+    # Enough epochs that the kill at the first checkpoint lands well before the end.
+    args = [*TINY, "task.epochs=40", "task.eval_episodes=0"]
     env = {**os.environ, "GFPAS_ROOT": str(tmp_path)}
     env.pop("MLFLOW_TRACKING_URI", None)
     command = [sys.executable, "-m", "gfpas", *args]
@@ -95,15 +96,15 @@ def test_a_killed_training_resumes_from_its_last_checkpoint(tmp_path, run_cli, s
     process.wait()
     (last,) = (tmp_path / "state" / "bc").glob("*/last.ckpt")
     killed_at = torch.load(last, weights_only=True)["epoch"]
-    assert killed_at < 200
+    assert killed_at < 40
     run_cli(*args)
-    assert torch.load(last, weights_only=True)["epoch"] == 199
+    assert torch.load(last, weights_only=True)["epoch"] == 39
     runs = store.search_runs([store.get_experiment_by_name("bc").experiment_id])
     statuses = sorted(r.info.status for r in runs)
     assert statuses == ["FINISHED", "KILLED"]
     resumed = next(r for r in runs if r.info.status == "FINISHED")
     epochs = [m.step for m in store.get_metric_history(resumed.info.run_id, "bc/train_total_mse")]
-    assert epochs and epochs[0] >= killed_at - 1 and epochs[-1] == 199
+    assert epochs and epochs[0] >= killed_at - 1 and epochs[-1] == 39
 
 
 def test_relabelled_frames_carry_the_experts_action_for_the_policys_states(tmp_path):

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import cv2
+import pytest
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
@@ -35,6 +36,9 @@ PLOTS = (
 )
 
 
+# The README's main command at preset smoke: about 5 minutes here, most of `make test`'s
+# budget, so `make test-slow` (and `make test-all`) run it.
+@pytest.mark.slow
 def test_the_smoke_pipeline_reports_every_table_and_plot(tmp_path):
     env = {**os.environ, "GFPAS_ROOT": str(tmp_path)}
     env.pop("MLFLOW_TRACKING_URI", None)
