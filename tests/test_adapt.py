@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 
 from gfpas import schema, trained
 from gfpas.adapt.calibration import calibrated_scale
-from gfpas.adapt.config import SafeguardConfig
+from gfpas.adapt.config import Comparison, SafeguardConfig
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, has_converged
 from gfpas.adapt.loop import (
     AdaptPlan,
@@ -21,7 +21,9 @@ from gfpas.adapt.loop import (
     AdaptStopped,
     CentreDriven,
     adapt,
+    centre_jobs,
     episode_jobs,
+    paired_jobs,
 )
 from gfpas.adapt.policy import Parameterisation, Perturbation, PolicyFamily
 from gfpas.adapt.rollouts import DrivingEvaluator, EnvPool, lockstep, one_at_a_time
@@ -48,9 +50,10 @@ ADAPT = [
     "optimizer.population=2",
     "task.stop_at_convergence=false",
 ]
-# smoke: 2 iterations of 2 pairs (4 members, 1 episode each) and 1 centre episode at each of
-# the 3 centre evaluations (before each update and after the last).
-ADAPT_EPISODES = 2 * 4 + 3
+# smoke: 2 iterations of 2 pairs (4 members, 1 episode each); 1 centre episode at each of
+# the 3 centre evaluations (before each update and after the last); and at the 2 after the
+# start, the paired safeguard's fresh episode, driven by the centre and by the one kept.
+ADAPT_EPISODES = 2 * 4 + 3 + 2 * 2
 TINY = {
     "conv": [
         {
@@ -149,7 +152,8 @@ class ScriptedBackend:
 def test_the_centre_is_driven_every_iteration_and_decides_convergence(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2))
     rollouts = ScriptedBackend([20, 40, 97, 99])
-    plan = AdaptPlan(("target",), 1, 2, 10, ConvergenceConfig(tolerance=5), True, SafeguardConfig())
+    guard = SafeguardConfig(compare="fixed")
+    plan = AdaptPlan(("target",), 1, 2, 10, ConvergenceConfig(tolerance=5), True, guard)
     records = []
     state, life = adapt(
         optimizer, 5, rollouts, plan, 0, Checkpointer(tmp_path), observe=records.append
@@ -188,7 +192,13 @@ def test_the_centre_is_driven_every_iteration_and_decides_convergence(tmp_path):
 
 def guarded_plan(iterations: int) -> AdaptPlan:
     return AdaptPlan(
-        ("target",), 1, 2, iterations, ConvergenceConfig(), True, SafeguardConfig(shrink=0.5)
+        ("target",),
+        1,
+        2,
+        iterations,
+        ConvergenceConfig(),
+        True,
+        SafeguardConfig(shrink=0.5, compare="fixed"),
     )
 
 
@@ -223,7 +233,13 @@ def test_after_a_step_kept_the_step_grows_back_but_never_past_the_schedules(tmp_
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
     # Taken back (40), then kept twice (60, 65): the step halves, then doubles back to 1.
     plan = AdaptPlan(
-        ("target",), 1, 2, 3, ConvergenceConfig(), True, SafeguardConfig(shrink=0.5, grow=2.0)
+        ("target",),
+        1,
+        2,
+        3,
+        ConvergenceConfig(),
+        True,
+        SafeguardConfig(shrink=0.5, grow=2.0, compare="fixed"),
     )
     records = []
     adapt(
@@ -287,6 +303,76 @@ def test_a_guarded_run_killed_and_resumed_ends_where_an_uninterrupted_one_does(t
     assert life.undone_steps == whole_life.undone_steps == 2
 
 
+class SplitBackend:
+    """The centre's fixed episodes score 50 + `fixed_gain` × |θ|₁, any other episode of the
+    centre 50 + `fresh_gain` × |θ|₁: a step can suit the fixed episodes and drive worse
+    elsewhere. The members score 99 % and 98 % in turn, as in ScriptedBackend."""
+
+    def __init__(self, fixed_seeds, fixed_gain, fresh_gain):
+        self.fixed_seeds = set(fixed_seeds)
+        self.gains = fixed_gain, fresh_gain
+        self.centre_drives = []  # (θ, the seeds driven)
+
+    def evaluate_chunks(self, center, population, jobs):
+        if population is not None:
+            return [[episode(99.0 - j % 2) for _ in member] for j, member in enumerate(jobs)]
+        seeds = [job.seed for member in jobs for job in member]
+        self.centre_drives.append((np.array(center), seeds))
+        size = float(np.abs(center).sum())
+        return [
+            [episode(50 + self.gains[job.seed not in self.fixed_seeds] * size) for job in member]
+            for member in jobs
+        ]
+
+
+def test_the_paired_safeguard_judges_a_step_on_fresh_episodes_not_the_fixed_ones(tmp_path):
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+    fixed = [job.seed for job in centre_jobs(0, ("target",), 2)]
+
+    def run(compare, fresh_gain):
+        plan = AdaptPlan(
+            ("target",), 1, 2, 3, ConvergenceConfig(), True, SafeguardConfig(compare=compare)
+        )
+        backend = SplitBackend(fixed, fixed_gain=100.0, fresh_gain=fresh_gain)
+        records = []
+        state, life = adapt(
+            optimizer,
+            5,
+            backend,
+            plan,
+            0,
+            Checkpointer(tmp_path / f"{compare}{fresh_gain}"),
+            observe=records.append,
+        )
+        return state, life, backend, [r for r in records if isinstance(r, CentreDriven)]
+
+    # Every step drives better on the fixed episodes and worse on fresh ones.
+    state, life, backend, drives = run("fixed", -100.0)
+    assert life.undone_steps == 0 and np.abs(state.theta).sum() > 0
+    assert all(np.isnan(r.paired_margin_pct) for r in drives)
+    state, life, backend, drives = run("paired", -100.0)
+    assert [r.undone for r in drives] == [False, True, True, True]
+    assert np.array_equal(state.theta, np.zeros(5)) and state.step_scale == 0.125
+    assert all(r.paired_margin_pct < 0 for r in drives[1:]) and np.isnan(
+        drives[0].paired_margin_pct
+    )
+    # After the start, each iteration drives the fixed episodes, then the step's centre and the
+    # kept one (the start) on the same fresh seeds, new at each iteration; all of it counts.
+    assert len(backend.centre_drives) == 1 + 3 * 3
+    for i in range(1, 4):
+        (_, on_fixed), (theta, fresh), (kept, fresh_kept) = backend.centre_drives[
+            3 * i - 2 : 3 * i + 1
+        ]
+        assert on_fixed == fixed and fresh == fresh_kept
+        assert fresh == [job.seed for job in paired_jobs(0, i, ("target",), 2)]
+        assert not set(fresh) & set(fixed) and np.array_equal(kept, np.zeros(5))
+        assert not np.array_equal(theta, kept)
+    assert life.centre_counters.episodes == 2 + 3 * 3 * 2
+    # Where the step drives better on fresh episodes too, the paired safeguard keeps it.
+    state, life, backend, drives = run("paired", 100.0)
+    assert life.undone_steps == 0 and all(r.paired_margin_pct > 0 for r in drives[1:])
+
+
 def test_a_bad_safeguard_value_names_the_key():
     with pytest.raises(ValueError, match=r"task\.safeguard\.shrink=0 .*\(0, 1\]"):
         SafeguardConfig(shrink=0)
@@ -294,6 +380,9 @@ def test_a_bad_safeguard_value_names_the_key():
         SafeguardConfig(tolerance=-1)
     with pytest.raises(ValueError, match=r"task\.safeguard\.grow=0\.5 .*>= 1"):
         SafeguardConfig(grow=0.5)
+    with pytest.raises(ValueError, match=r"task\.safeguard\.compare='best' .*'fixed', 'paired'"):
+        SafeguardConfig(compare="best")
+    assert SafeguardConfig(compare="paired").compare is Comparison.paired
 
 
 def test_layer_relative_perturbations_scale_with_each_layers_weights():

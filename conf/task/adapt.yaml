@@ -25,14 +25,17 @@ convergence:
   tolerance: 5.0
   window: 20
 stop_at_convergence: true
-# A step after which the centre drives worse than the best centre kept so far (by more than
-# `tolerance` reward points) is taken back, and the step size multiplied by `shrink`
-# (adapt/config.py). enabled=false keeps every step, as the paper's loop does.
+# A step after which the centre drives worse (by more than `tolerance` reward points) is taken
+# back, and the step size multiplied by `shrink` (adapt/config.py). enabled=false keeps every
+# step, as the paper's loop does.
 safeguard:
   enabled: true
   tolerance: 0.0
   shrink: 0.5
   # After a step kept: step size × grow, up to the schedule's (1: it only shrinks).
   grow: 1.0
+  # paired: "worse" than the centre kept last, both driven on the same fresh episodes each
+  # iteration. fixed: on the centre's fixed episodes, against the best centre kept so far.
+  compare: paired
 rollout: lockstep
 scene_condition: rain_night

@@ -33,25 +33,43 @@ class ConvergenceConfig:
             raise ValueError(f"task.convergence.window={self.window!r} is not allowed: >= 1")
 
 
+class Comparison(str, Enum):
+    """What the safeguard compares a step's centre against (SafeguardConfig.compare)."""
+
+    fixed = "fixed"
+    paired = "paired"
+
+
 @dataclass
 class SafeguardConfig:
     """Steps that make the centre worse are taken back.
 
-    At the top of each iteration the centre drives its fixed episodes. When its reward % falls
-    more than `tolerance` points below the best centre kept so far, the loop goes back to the
-    last centre it kept (with Adam, its moments as they were then) and multiplies the step size
-    by `shrink`, so the next step is shorter and along new directions. With `tolerance` > 0 the
-    centre kept may be up to `tolerance` points below the best, never further. The episodes of
-    a step taken back still count in the lifetime, and its iteration in the budget. After a
-    step kept, the step size is multiplied by `grow`, never above the schedule's (1: it only
-    shrinks), so a run that took steps back can lengthen them again once they keep working.
-    `enabled=false`: every step is kept (the paper's loop).
+    At the top of each iteration, after the centre has driven its fixed episodes, the step
+    that made it is judged. When the centre drove worse by more than `tolerance` reward points,
+    the loop goes back to the last centre it kept (with Adam, its moments as they were then)
+    and multiplies the step size by `shrink`, so the next step is shorter and along new
+    directions. The episodes of a step taken back still count in the lifetime, and its
+    iteration in the budget. After a step kept, the step size is multiplied by `grow`, never
+    above the schedule's (1: it only shrinks), so a run that took steps back can lengthen them
+    again once they keep working. `enabled=false`: every step is kept (the paper's loop).
+
+    `compare` says what "worse" is measured on:
+
+    - `paired` (default): the centre and the centre kept last both drive the same fresh
+      episodes, new seeds each iteration, as many as the fixed ones; "worse" is the centre's
+      mean reward % there against the kept one's. It costs twice the centre's episodes per
+      iteration.
+    - `fixed`: the centre's reward % on its fixed episodes, against the best centre kept so
+      far. The best of many drives of the same few episodes is an optimistic bar, and the
+      centre it keeps is the one that happened to suit those episodes: measured at `quick`,
+      its kept centres improved little on held-out episodes (docs/adaptation.md).
     """
 
     enabled: bool = True
     tolerance: float = 0.0
     shrink: float = 0.5
     grow: float = 1.0
+    compare: Comparison = Comparison.paired
 
     def __post_init__(self) -> None:
         if self.tolerance < 0:
@@ -62,6 +80,13 @@ class SafeguardConfig:
             raise ValueError(f"task.safeguard.shrink={self.shrink!r} is not allowed: in (0, 1]")
         if self.grow < 1:
             raise ValueError(f"task.safeguard.grow={self.grow!r} is not allowed: must be >= 1")
+        try:
+            self.compare = Comparison(self.compare)
+        except ValueError:
+            raise ValueError(
+                f"task.safeguard.compare={self.compare!r} is not allowed: one of "
+                f"{[c.value for c in Comparison]}"
+            ) from None
 
 
 class Perturbation(str, Enum):

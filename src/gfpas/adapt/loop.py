@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gfpas.adapt.config import SafeguardConfig
+from gfpas.adapt.config import Comparison, SafeguardConfig
 from gfpas.adapt.lifetime import ConvergenceConfig, Lifetime, averaged_reward, has_converged
 from gfpas.adapt.rollouts import EpisodeJob
 from gfpas.es import loop as es_loop
@@ -52,6 +52,18 @@ def centre_jobs(seed: int, reward_on: Sequence[str], episodes: int) -> list[Epis
     )
 
 
+def paired_jobs(
+    seed: int, iteration: int, reward_on: Sequence[str], episodes: int
+) -> list[EpisodeJob]:
+    """The fresh episodes on which the paired safeguard drives iteration `iteration`'s centre
+    and the centre kept before it: new seeds each iteration, the same for both."""
+    return episode_jobs(
+        int(np.random.SeedSequence([seed, 0x5AFE, iteration]).generate_state(1)[0]),
+        reward_on,
+        episodes,
+    )
+
+
 @dataclass(frozen=True)
 class AdaptPlan:
     reward_on: tuple[str, ...]
@@ -68,7 +80,9 @@ class CentreDriven:
     """The centre policy's drive at the top of iteration `iteration` (the iterate before that
     iteration's update; iteration 0: the starting policy), and what the safeguard made of it:
     `undone` when it took the step back to the centre kept before, whose reward % is
-    `kept_reward_pct` (the driven one's when kept), and the step scale from here on."""
+    `kept_reward_pct` (the driven one's when kept), and the step scale from here on. With the
+    paired safeguard, `paired_margin_pct` is the centre's reward % minus the kept centre's on
+    this iteration's fresh episodes (NaN where nothing was compared)."""
 
     iteration: int
     reward_pct: float
@@ -76,6 +90,7 @@ class CentreDriven:
     undone: bool
     step_scale: float
     lifetime: Lifetime
+    paired_margin_pct: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -121,10 +136,11 @@ def adapt(
 
     Each iteration first drives the centre (the current iterate) on the fixed centre
     episodes: its reward % is the adaptation curve and the convergence test. Where
-    `plan.safeguard` finds it worse than the best centre kept, the iterate goes back to the
-    centre kept last, at a shorter step. Then the 2K perturbed policies drive their episodes
-    and the optimizer steps. Every episode of the centre and of every member counts toward the
-    lifetime's crashes and lane violations. The state returned holds the kept centre.
+    `plan.safeguard` finds it worse (by default: than the centre kept last, both driven on the
+    same fresh episodes), the iterate goes back to the centre kept last, at a shorter step.
+    Then the 2K perturbed policies drive their episodes and the optimizer steps. Every episode
+    of the centre (fixed and fresh) and of every member counts toward the lifetime's crashes
+    and lane violations. The state returned holds the kept centre.
 
     The optimizer's vector (`dim` numbers, starting at zero) is the policy's offset from its
     start in the parameterisation's units; `backend`'s chunk evaluator (a DrivingEvaluator)
@@ -175,11 +191,13 @@ class _AdaptHooks(es_loop.Hooks):
     ) -> None:
         self.backend = backend
         self.plan = plan
+        self.seed = seed
         self.observe = observe
         self.total = plan.iterations
         self.centre = centre_jobs(seed, plan.reward_on, plan.centre_episodes)
         self.lifetime = Lifetime()
         self.centre_reward = float("nan")
+        self.paired_margin = float("nan")
         self.kept: dict[str, np.ndarray] = {}
 
     def restore(self, state: ESState) -> None:
@@ -194,13 +212,17 @@ class _AdaptHooks(es_loop.Hooks):
             **{_KEPT + name: array for name, array in self.kept.items()},
         }
 
-    def before_step(self, state: ESState) -> tuple[ESState, bool]:
-        # One member per centre episode, so they drive in lockstep and split across workers.
-        driven = self.backend.evaluate_chunks(state.theta, None, [[job] for job in self.centre])
+    def _drive(self, theta: np.ndarray, jobs: list[EpisodeJob]) -> float:
+        """`theta` drives `jobs`, counted in the lifetime as the centre's; its mean reward %.
+        One member per episode, so they drive in lockstep and split across workers."""
+        driven = self.backend.evaluate_chunks(theta, None, [[job] for job in jobs])
         episodes = [e for member in driven for e in member]
-        self.centre_reward = float(np.mean([e.reward_pct for e in episodes]))
+        self.lifetime.add(episodes, centre=True)
+        return float(np.mean([e.reward_pct for e in episodes]))
+
+    def before_step(self, state: ESState) -> tuple[ESState, bool]:
+        self.centre_reward = self._drive(state.theta, self.centre)
         lifetime = self.lifetime
-        lifetime.add(episodes, centre=True)
         lifetime.centre_rewards.append(self.centre_reward)
         state, undone = self._safeguard(state)
         if lifetime.at_convergence is None and has_converged(
@@ -216,24 +238,27 @@ class _AdaptHooks(es_loop.Hooks):
                 undone,
                 state.step_scale,
                 lifetime,
+                self.paired_margin,
             )
         )
         return state, self.plan.stop_at_convergence and lifetime.at_convergence is not None
 
     def _safeguard(self, state: ESState) -> tuple[ESState, bool]:
         """Keep the centre just driven, or take the step back to the one kept before it (at
-        a shorter step) when it drove worse than the best kept by more than the tolerance."""
+        a shorter step) when it drove worse by more than the tolerance (`_worse`)."""
         guard, lifetime = self.plan.safeguard, self.lifetime
         kept = lifetime.kept_rewards
-        if guard.enabled and kept and self.centre_reward < max(kept) - guard.tolerance:
+        self.paired_margin = float("nan")
+        if guard.enabled and kept and self._worse(state):
             lifetime.undone_steps += 1
             kept.append(kept[-1])
             log.info(
-                "iteration %d: centre reward %.1f %% is below the best kept %.1f %%: step taken "
-                "back, step scale %.3g",
+                "iteration %d: centre reward %.1f %% (best kept %.1f %%, paired margin %.1f): "
+                "step taken back, step scale %.3g",
                 state.iteration,
                 self.centre_reward,
                 max(kept),
+                self.paired_margin,
                 state.step_scale * guard.shrink,
             )
             kept_state = {name: array.copy() for name, array in self.kept.items()}
@@ -247,6 +272,17 @@ class _AdaptHooks(es_loop.Hooks):
             }
             state = state.replace(step_scale=min(1.0, state.step_scale * guard.grow))
         return state, False
+
+    def _worse(self, state: ESState) -> bool:
+        """fixed: below the best kept on the fixed episodes. paired: below the centre kept
+        last, both driving this iteration's fresh episodes (counted in the lifetime)."""
+        guard = self.plan.safeguard
+        if guard.compare is Comparison.fixed:
+            return self.centre_reward < max(self.lifetime.kept_rewards) - guard.tolerance
+        plan = self.plan
+        jobs = paired_jobs(self.seed, state.iteration, plan.reward_on, plan.centre_episodes)
+        self.paired_margin = self._drive(state.theta, jobs) - self._drive(self.kept["theta"], jobs)
+        return self.paired_margin < -guard.tolerance
 
     def after_step(self, state, info, evaluated, previous) -> bool:
         first = len(self.lifetime.episode_rewards)

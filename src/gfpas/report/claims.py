@@ -122,8 +122,8 @@ def demo_adapts(client: MlflowClient, preset: str) -> Claim:
         "Sec. 4.3 / Table 3",
         "a demonstration-initialised policy adapts to the target domain and converges (our "
         f"bar: the centre's target reward rises ≥ {ADAPT_GAIN_POINTS:.0f} points and reaches "
-        "the convergence level; the centre's episodes also decide which steps the safeguard "
-        "keeps, so the held-out test episodes are the unselected check)",
+        "the convergence level; the centre's episodes also decide when it has converged, "
+        "so the held-out test episodes, which decide nothing, are the unselected check)",
         _verdict(ok),
         "; ".join(parts) or "no four-case runs with demonstrations in this store.",
     )

@@ -209,8 +209,9 @@ def table3(client: MlflowClient, preset: str, paper: dict) -> Table:
             "then, or the whole run's totals prefixed by ≥ when it did not converge within its "
             "budget. Every episode counts, the centre's and every perturbed policy's. "
             "Crashes / episode is over the whole run. The end reward is the kept centre's: "
-            "a step after which the centre drove worse than the best kept was taken back "
-            "(task.safeguard; steps taken back: how often). Paper: GTA V, hours of play."
+            "a step after which the centre drove worse was taken back (task.safeguard, "
+            "by default against the centre kept before it, both on the same fresh episodes; "
+            "steps taken back: how often). Paper: GTA V, hours of play."
         ],
     )
     cases = [c for c in FOUR_CASES if c in runs] + sorted(set(runs) - set(FOUR_CASES))

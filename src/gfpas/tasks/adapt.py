@@ -240,6 +240,9 @@ def log_adapt_record(record: AdaptRecord) -> None:
     an update's at step = the update's iteration (lifetime counters included), each episode
     at step = its index over the lifetime."""
     if isinstance(record, CentreDriven):
+        paired = {}
+        if not np.isnan(record.paired_margin_pct):
+            paired["adapt/paired_margin_pct"] = record.paired_margin_pct
         log_metrics(
             {
                 "adapt/centre_reward_pct": record.reward_pct,
@@ -247,6 +250,7 @@ def log_adapt_record(record: AdaptRecord) -> None:
                 "adapt/kept_centre_reward_pct": record.kept_reward_pct,
                 "adapt/undone_steps": record.lifetime.undone_steps,
                 "adapt/step_scale": record.step_scale,
+                **paired,
             },
             step=record.iteration,
         )

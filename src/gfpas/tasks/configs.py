@@ -308,7 +308,7 @@ class AdaptTaskConfig:
     calibration_frames: int = 32
     # Seeded target-domain episodes driven before and after adaptation by every setting
     # (Table 4's closed-loop columns); a test, not counted in the lifetime.
-    target_test_episodes: int = "${preset.adapt_centre_episodes}"  # type: ignore[assignment]
+    target_test_episodes: int = "${preset.adapt_test_episodes}"  # type: ignore[assignment]
     episode_s: float = "${preset.adapt_episode_s}"  # type: ignore[assignment]
     iterations: int = "${preset.adapt_iterations}"  # type: ignore[assignment]
     convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)

@@ -89,10 +89,15 @@ METRICS: dict[str, str] = {
     "adapt/centre_reward_pct": "Mean reward % of the centre policy (the iterate before this "
     "iteration's update; step 0 is the starting policy) on its fixed episodes: the adaptation "
     "curve and the convergence test.",
-    "adapt/centre_crashes": "Crashes of the centre policy's episodes over the lifetime so far.",
+    "adapt/centre_crashes": "Crashes of the centre policy's episodes over the lifetime so far "
+    "(its fixed episodes and, with the paired safeguard, the fresh ones).",
     "adapt/kept_centre_reward_pct": "Centre reward % of the centre kept after this drive: the "
     "driven one, or where the safeguard took the step back, the one kept before it.",
     "adapt/undone_steps": "Steps the safeguard has taken back so far (task.safeguard).",
+    "adapt/paired_margin_pct": "With task.safeguard.compare=paired: the centre's reward % "
+    "minus the centre kept before it, both on this iteration's fresh episodes; the step is "
+    "taken back when it is below −task.safeguard.tolerance (not logged at step 0, nor with "
+    "compare=fixed).",
     "adapt/step_scale": "The factor on the step size from this iteration on (1 until the "
     "safeguard takes a step back; × task.safeguard.shrink each time it does, × "
     "task.safeguard.grow after a step kept, never above 1).",
