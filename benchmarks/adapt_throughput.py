@@ -109,6 +109,7 @@ def main() -> None:
     print(
         f"{args.model} ({family.dim:,} weights), {args.iterations} iterations of "
         f"{2 * optimizer_cfg.population} members + {args.centre_episodes} centre episodes "
+        f"+ the paired safeguard's {2 * args.centre_episodes} after the first "
         f"({episodes} episodes, {reference.counters.steps} env steps), best of {args.rounds}"
     )
     print(f"{'mode':<28} {'seconds':>8} {'episodes/min':>13} {'speed-up':>9} same centre")

@@ -308,13 +308,18 @@ class SplitBackend:
     centre 50 + `fresh_gain` × |θ|₁: a step can suit the fixed episodes and drive worse
     elsewhere. The members score 99 % and 98 % in turn, as in ScriptedBackend."""
 
-    def __init__(self, fixed_seeds, fixed_gain, fresh_gain):
+    def __init__(self, fixed_seeds, fixed_gain, fresh_gain, kill_at_member_call=None):
         self.fixed_seeds = set(fixed_seeds)
         self.gains = fixed_gain, fresh_gain
         self.centre_drives = []  # (θ, the seeds driven)
+        self.member_calls = 0
+        self.kill_at_member_call = kill_at_member_call
 
     def evaluate_chunks(self, center, population, jobs):
         if population is not None:
+            self.member_calls += 1
+            if self.member_calls == self.kill_at_member_call:
+                raise KeyboardInterrupt
             return [[episode(99.0 - j % 2) for _ in member] for j, member in enumerate(jobs)]
         seeds = [job.seed for member in jobs for job in member]
         self.centre_drives.append((np.array(center), seeds))
@@ -371,6 +376,50 @@ def test_the_paired_safeguard_judges_a_step_on_fresh_episodes_not_the_fixed_ones
     # Where the step drives better on fresh episodes too, the paired safeguard keeps it.
     state, life, backend, drives = run("paired", 100.0)
     assert life.undone_steps == 0 and all(r.paired_margin_pct > 0 for r in drives[1:])
+
+
+def paired_plan(iterations: int) -> AdaptPlan:
+    return AdaptPlan(
+        ("target",), 1, 2, iterations, ConvergenceConfig(), True, SafeguardConfig(compare="paired")
+    )
+
+
+def test_a_step_the_paired_safeguard_takes_back_does_not_converge(tmp_path):
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+    fixed = [job.seed for job in centre_jobs(0, ("target",), 2)]
+    # Each step drives the fixed episodes far above the convergence level, and fresh ones worse.
+    worse = SplitBackend(fixed, fixed_gain=1e5, fresh_gain=-100.0)
+    state, life = adapt(optimizer, 5, worse, paired_plan(2), 0, Checkpointer(tmp_path / "w"))
+    assert max(life.centre_rewards) > 95 and life.undone_steps == 2
+    assert life.at_convergence is None and np.array_equal(state.theta, np.zeros(5))
+    # Where the fresh episodes agree, the first step is kept and the run converges on it.
+    better = SplitBackend(fixed, fixed_gain=1e5, fresh_gain=100.0)
+    state, life = adapt(optimizer, 5, better, paired_plan(2), 0, Checkpointer(tmp_path / "b"))
+    assert life.at_convergence["iteration"] == 1 and life.undone_steps == 0
+
+
+def test_a_paired_run_killed_and_resumed_ends_where_an_uninterrupted_one_does(tmp_path):
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+    fixed = [job.seed for job in centre_jobs(0, ("target",), 2)]
+    whole_backend = SplitBackend(fixed, fixed_gain=100.0, fresh_gain=-100.0)
+    whole, whole_life = adapt(
+        optimizer, 5, whole_backend, paired_plan(3), 0, Checkpointer(tmp_path / "whole")
+    )
+    checkpointer = Checkpointer(tmp_path / "killed")
+    killed = SplitBackend(fixed, fixed_gain=100.0, fresh_gain=-100.0, kill_at_member_call=3)
+    with pytest.raises(KeyboardInterrupt):
+        adapt(optimizer, 5, killed, paired_plan(3), 0, checkpointer)
+    resumed_backend = SplitBackend(fixed, fixed_gain=100.0, fresh_gain=-100.0)
+    resumed, life = adapt(optimizer, 5, resumed_backend, paired_plan(3), 0, checkpointer)
+    assert np.array_equal(resumed.theta, whole.theta) and resumed.step_scale == whole.step_scale
+    assert life.to_json() == whole_life.to_json() and life.undone_steps == 3
+    # The resumed run drove what the uninterrupted one drove from there: the same fresh seeds,
+    # against the same kept centre (restored from the checkpoint).
+    tail = whole_backend.centre_drives[-len(resumed_backend.centre_drives) :]
+    for (theta, seeds), (theta_again, seeds_again) in zip(
+        tail, resumed_backend.centre_drives, strict=True
+    ):
+        assert seeds == seeds_again and np.array_equal(theta, theta_again)
 
 
 def test_a_bad_safeguard_value_names_the_key():

@@ -225,8 +225,10 @@ class _AdaptHooks(es_loop.Hooks):
         lifetime = self.lifetime
         lifetime.centre_rewards.append(self.centre_reward)
         state, undone = self._safeguard(state)
+        # The kept centre's reward: a step taken back (by the paired safeguard, even one that
+        # drove the fixed episodes well) does not make the run converge.
         if lifetime.at_convergence is None and has_converged(
-            self.centre_reward, self.plan.convergence
+            lifetime.kept_rewards[-1], self.plan.convergence
         ):
             lifetime.at_convergence = lifetime.snapshot(state.iteration, state.wall_time_s)
             log.info("converged at iteration %d: %s", state.iteration, lifetime.at_convergence)
@@ -252,13 +254,16 @@ class _AdaptHooks(es_loop.Hooks):
         if guard.enabled and kept and self._worse(state):
             lifetime.undone_steps += 1
             kept.append(kept[-1])
+            judged = (
+                f"best kept {max(kept):.1f} %"
+                if guard.compare is Comparison.fixed
+                else f"{self.paired_margin:+.1f} points against the kept one on fresh episodes"
+            )
             log.info(
-                "iteration %d: centre reward %.1f %% (best kept %.1f %%, paired margin %.1f): "
-                "step taken back, step scale %.3g",
+                "iteration %d: centre reward %.1f %% (%s): step taken back, step scale %.3g",
                 state.iteration,
                 self.centre_reward,
-                max(kept),
-                self.paired_margin,
+                judged,
                 state.step_scale * guard.shrink,
             )
             kept_state = {name: array.copy() for name, array in self.kept.items()}

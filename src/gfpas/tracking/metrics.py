@@ -97,7 +97,7 @@ METRICS: dict[str, str] = {
     "adapt/paired_margin_pct": "With task.safeguard.compare=paired: the centre's reward % "
     "minus the centre kept before it, both on this iteration's fresh episodes; the step is "
     "taken back when it is below −task.safeguard.tolerance (not logged at step 0, nor with "
-    "compare=fixed).",
+    "compare=fixed or the safeguard off).",
     "adapt/step_scale": "The factor on the step size from this iteration on (1 until the "
     "safeguard takes a step back; × task.safeguard.shrink each time it does, × "
     "task.safeguard.grow after a step kept, never above 1).",
