@@ -259,3 +259,18 @@ def test_the_report_reads_a_resumed_runs_whole_history(
         f"`{restarted.data.tags['gfpas.search.best_arch']}`",
         f"`{restarted.info.run_id[:8]}`",
     ]
+
+
+def test_table_2_reads_the_train_loss_of_a_bc_run_that_resumed_a_finished_training(make_cfg, store):
+    from gfpas.report.tables import table2
+
+    args = ("task=bc", "model=tiny", "preset=smoke", "task.eval_episodes=0")
+    run_task(make_cfg(*args))
+    run_task(make_cfg(*args))  # resumes the finished checkpoint: trains and logs no epoch
+    experiment = store.get_experiment_by_name("bc").experiment_id
+    first, resumed = store.search_runs([experiment], order_by=["attributes.start_time ASC"])
+    assert not store.get_metric_history(resumed.info.run_id, "bc/train_total_mse")
+    trained = store.get_metric_history(first.info.run_id, "bc/train_total_mse")
+    last = max(trained, key=lambda m: (m.step, m.timestamp)).value
+    (row,) = table2(store, "smoke", {}).rows
+    assert row[0] == "tiny" and row[2] == fmt(last) and row[-1] == f"`{resumed.info.run_id[:8]}`"

@@ -77,11 +77,13 @@ def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
     )
     for model in sorted(runs, key=lambda m: (m not in reference, m)):
         m, p = runs[model].data.metrics, reference.get(model, {})
+        # Per epoch, so a run that resumed a finished training logged none: its resume chain.
+        _, train = metric_history(client, runs[model], "bc/train_total_mse")
         table.rows.append(
             [
                 model,
                 fmt(m.get("bc/params"), ",.0f"),
-                fmt(m.get("bc/train_total_mse")),
+                fmt(train[-1] if train else None),
                 fmt(m.get("bc/val_total_mse_min")),
                 fmt(m.get("bc/test_total_mse")),
                 *_driving_cells(driven.get((model, "source"))),
