@@ -190,7 +190,7 @@ def test_the_centre_is_driven_every_iteration_and_decides_convergence(tmp_path):
     assert again.centre_calls == again.member_calls == 0
 
 
-def guarded_plan(iterations: int) -> AdaptPlan:
+def guarded_plan(iterations: int, compare: str = "fixed") -> AdaptPlan:
     return AdaptPlan(
         ("target",),
         1,
@@ -198,7 +198,7 @@ def guarded_plan(iterations: int) -> AdaptPlan:
         iterations,
         ConvergenceConfig(),
         True,
-        SafeguardConfig(shrink=0.5, compare="fixed"),
+        SafeguardConfig(shrink=0.5, compare=compare),
     )
 
 
@@ -378,23 +378,21 @@ def test_the_paired_safeguard_judges_a_step_on_fresh_episodes_not_the_fixed_ones
     assert life.undone_steps == 0 and all(r.paired_margin_pct > 0 for r in drives[1:])
 
 
-def paired_plan(iterations: int) -> AdaptPlan:
-    return AdaptPlan(
-        ("target",), 1, 2, iterations, ConvergenceConfig(), True, SafeguardConfig(compare="paired")
-    )
-
-
 def test_a_step_the_paired_safeguard_takes_back_does_not_converge(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
     fixed = [job.seed for job in centre_jobs(0, ("target",), 2)]
     # Each step drives the fixed episodes far above the convergence level, and fresh ones worse.
     worse = SplitBackend(fixed, fixed_gain=1e5, fresh_gain=-100.0)
-    state, life = adapt(optimizer, 5, worse, paired_plan(2), 0, Checkpointer(tmp_path / "w"))
+    state, life = adapt(
+        optimizer, 5, worse, guarded_plan(2, "paired"), 0, Checkpointer(tmp_path / "w")
+    )
     assert max(life.centre_rewards) > 95 and life.undone_steps == 2
     assert life.at_convergence is None and np.array_equal(state.theta, np.zeros(5))
     # Where the fresh episodes agree, the first step is kept and the run converges on it.
     better = SplitBackend(fixed, fixed_gain=1e5, fresh_gain=100.0)
-    state, life = adapt(optimizer, 5, better, paired_plan(2), 0, Checkpointer(tmp_path / "b"))
+    state, life = adapt(
+        optimizer, 5, better, guarded_plan(2, "paired"), 0, Checkpointer(tmp_path / "b")
+    )
     assert life.at_convergence["iteration"] == 1 and life.undone_steps == 0
 
 
@@ -403,14 +401,14 @@ def test_a_paired_run_killed_and_resumed_ends_where_an_uninterrupted_one_does(tm
     fixed = [job.seed for job in centre_jobs(0, ("target",), 2)]
     whole_backend = SplitBackend(fixed, fixed_gain=100.0, fresh_gain=-100.0)
     whole, whole_life = adapt(
-        optimizer, 5, whole_backend, paired_plan(3), 0, Checkpointer(tmp_path / "whole")
+        optimizer, 5, whole_backend, guarded_plan(3, "paired"), 0, Checkpointer(tmp_path / "whole")
     )
     checkpointer = Checkpointer(tmp_path / "killed")
     killed = SplitBackend(fixed, fixed_gain=100.0, fresh_gain=-100.0, kill_at_member_call=3)
     with pytest.raises(KeyboardInterrupt):
-        adapt(optimizer, 5, killed, paired_plan(3), 0, checkpointer)
+        adapt(optimizer, 5, killed, guarded_plan(3, "paired"), 0, checkpointer)
     resumed_backend = SplitBackend(fixed, fixed_gain=100.0, fresh_gain=-100.0)
-    resumed, life = adapt(optimizer, 5, resumed_backend, paired_plan(3), 0, checkpointer)
+    resumed, life = adapt(optimizer, 5, resumed_backend, guarded_plan(3, "paired"), 0, checkpointer)
     assert np.array_equal(resumed.theta, whole.theta) and resumed.step_scale == whole.step_scale
     assert life.to_json() == whole_life.to_json() and life.undone_steps == 3
     # The resumed run drove what the uninterrupted one drove from there: the same fresh seeds,
