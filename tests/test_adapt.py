@@ -308,8 +308,11 @@ class SplitBackend:
     centre 50 + `fresh_gain` × |θ|₁: a step can suit the fixed episodes and drive worse
     elsewhere. The members score 99 % and 98 % in turn, as in ScriptedBackend."""
 
-    def __init__(self, fixed_seeds, fixed_gain, fresh_gain, kill_at_member_call=None):
-        self.fixed_seeds = set(fixed_seeds)
+    # The fixed episodes of a run with seed 0, reward on the target, 2 centre episodes.
+    FIXED = tuple(job.seed for job in centre_jobs(0, ("target",), 2))
+
+    def __init__(self, fixed_gain, fresh_gain, kill_at_member_call=None):
+        self.fixed_seeds = set(self.FIXED)
         self.gains = fixed_gain, fresh_gain
         self.centre_drives = []  # (θ, the seeds driven)
         self.member_calls = 0
@@ -332,13 +335,13 @@ class SplitBackend:
 
 def test_the_paired_safeguard_judges_a_step_on_fresh_episodes_not_the_fixed_ones(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
-    fixed = [job.seed for job in centre_jobs(0, ("target",), 2)]
+    fixed = list(SplitBackend.FIXED)
 
     def run(compare, fresh_gain):
         plan = AdaptPlan(
             ("target",), 1, 2, 3, ConvergenceConfig(), True, SafeguardConfig(compare=compare)
         )
-        backend = SplitBackend(fixed, fixed_gain=100.0, fresh_gain=fresh_gain)
+        backend = SplitBackend(fixed_gain=100.0, fresh_gain=fresh_gain)
         records = []
         state, life = adapt(
             optimizer,
@@ -380,16 +383,15 @@ def test_the_paired_safeguard_judges_a_step_on_fresh_episodes_not_the_fixed_ones
 
 def test_a_step_the_paired_safeguard_takes_back_does_not_converge(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
-    fixed = [job.seed for job in centre_jobs(0, ("target",), 2)]
     # Each step drives the fixed episodes far above the convergence level, and fresh ones worse.
-    worse = SplitBackend(fixed, fixed_gain=1e5, fresh_gain=-100.0)
+    worse = SplitBackend(fixed_gain=1e5, fresh_gain=-100.0)
     state, life = adapt(
         optimizer, 5, worse, guarded_plan(2, "paired"), 0, Checkpointer(tmp_path / "w")
     )
     assert max(life.centre_rewards) > 95 and life.undone_steps == 2
     assert life.at_convergence is None and np.array_equal(state.theta, np.zeros(5))
     # Where the fresh episodes agree, the first step is kept and the run converges on it.
-    better = SplitBackend(fixed, fixed_gain=1e5, fresh_gain=100.0)
+    better = SplitBackend(fixed_gain=1e5, fresh_gain=100.0)
     state, life = adapt(
         optimizer, 5, better, guarded_plan(2, "paired"), 0, Checkpointer(tmp_path / "b")
     )
@@ -398,16 +400,15 @@ def test_a_step_the_paired_safeguard_takes_back_does_not_converge(tmp_path):
 
 def test_a_paired_run_killed_and_resumed_ends_where_an_uninterrupted_one_does(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
-    fixed = [job.seed for job in centre_jobs(0, ("target",), 2)]
-    whole_backend = SplitBackend(fixed, fixed_gain=100.0, fresh_gain=-100.0)
+    whole_backend = SplitBackend(fixed_gain=100.0, fresh_gain=-100.0)
     whole, whole_life = adapt(
         optimizer, 5, whole_backend, guarded_plan(3, "paired"), 0, Checkpointer(tmp_path / "whole")
     )
     checkpointer = Checkpointer(tmp_path / "killed")
-    killed = SplitBackend(fixed, fixed_gain=100.0, fresh_gain=-100.0, kill_at_member_call=3)
+    killed = SplitBackend(fixed_gain=100.0, fresh_gain=-100.0, kill_at_member_call=3)
     with pytest.raises(KeyboardInterrupt):
         adapt(optimizer, 5, killed, guarded_plan(3, "paired"), 0, checkpointer)
-    resumed_backend = SplitBackend(fixed, fixed_gain=100.0, fresh_gain=-100.0)
+    resumed_backend = SplitBackend(fixed_gain=100.0, fresh_gain=-100.0)
     resumed, life = adapt(optimizer, 5, resumed_backend, guarded_plan(3, "paired"), 0, checkpointer)
     assert np.array_equal(resumed.theta, whole.theta) and resumed.step_scale == whole.step_scale
     assert life.to_json() == whole_life.to_json() and life.undone_steps == 3
