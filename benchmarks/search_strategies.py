@@ -16,6 +16,9 @@ Two tables:
 Seed s runs every strategy with seed s on the surrogate drawn with seed 1000 + s.
 
     python benchmarks/search_strategies.py [--seeds 10] [--budget 200]
+    # other seeds, some rows, and a variant of your own (NAME=OVERRIDE[,OVERRIDE...]):
+    python benchmarks/search_strategies.py --first-seed 100 --strategies es,random \
+        --variant screen20=task.strategy=es,task.screen=20
 """
 
 from __future__ import annotations
@@ -37,11 +40,14 @@ from gfpas.search.surrogate import SurrogateEvaluator
 from gfpas.search.tally import Tally
 from gfpas.tasks.search import decoding_fit, run_strategy
 
-# Name → overrides of `+experiment=search_small`; es-sample: the ES with sampled decoding;
-# *-all: decoding every option of the space (task.trainable_only=false), children that
-# collapse or are over the budget included.
+# Name → overrides of `+experiment=search_small`; es-explore: the ES starting from the best
+# of 20 drawn controllers, restarting from new screens and jumping to a member that found a new
+# best child (gfpas.search.loop.Exploration); es-sample: the ES with sampled decoding; *-all:
+# decoding every option of the space (task.trainable_only=false), children that collapse or
+# are over the budget included.
 STRATEGIES = {
     "es": ["task.strategy=es"],
+    "es-explore": ["task.strategy=es", "task.screen=20", "task.restarts=true", "task.elitist=true"],
     "es-sample": ["task.strategy=es", "task.controller.decoding=sample"],
     "random": ["task.strategy=random"],
     "evolution": ["task.strategy=evolution"],
@@ -115,7 +121,29 @@ def main() -> None:
     parser.add_argument("--budget", type=int, default=200)
     parser.add_argument("--centres", type=int, default=20)
     parser.add_argument("--max-iterations", type=int, default=1000)
+    parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument(
+        "--strategies",
+        default=",".join(STRATEGIES),
+        help="comma-separated rows to run (random is always run: the others are read against it)",
+    )
+    parser.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        metavar="NAME=OVERRIDE[,OVERRIDE...]",
+        help="an extra row: a name and its overrides of +experiment=search_small",
+    )
     args = parser.parse_args()
+    unknown = sorted(set(args.strategies.split(",")) - set(STRATEGIES))
+    if unknown:
+        parser.error(f"--strategies: unknown {unknown}; allowed: {', '.join(STRATEGIES)}")
+    rows = {name: STRATEGIES[name] for name in args.strategies.split(",")}
+    rows.setdefault("random", STRATEGIES["random"])
+    for variant in args.variant:
+        name, _, overrides = variant.partition("=")
+        rows[name] = overrides.split(",")
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
 
     print("Locality of the ES controller's perturbations (per centre: one iteration, 2K members)")
     print(
@@ -130,7 +158,7 @@ def main() -> None:
     curves: dict[str, np.ndarray] = {}
     seconds: dict[str, float] = {}
     during: list[str] = []
-    for strategy, overrides in STRATEGIES.items():
+    for strategy, overrides in rows.items():
         started = time.perf_counter()
         runs = [
             search(
@@ -144,7 +172,7 @@ def main() -> None:
                 ),
                 args.budget,
             )
-            for seed in range(args.seeds)
+            for seed in seeds
         ]
         seconds[strategy] = time.perf_counter() - started
         curves[strategy] = np.stack([curve for curve, _ in runs])
@@ -171,7 +199,8 @@ def main() -> None:
 
     target = curves["random"][:, -1]
     print(
-        f"\nBest reward after N distinct children, mean ± sd over {args.seeds} seeds; "
+        f"\nBest reward after N distinct children, mean ± sd over seeds {seeds.start}-"
+        f"{seeds.stop - 1}; "
         f"'to random@{args.budget}': children needed to reach random search's best at "
         f"{args.budget} on the same seed (never: counted as {args.budget + 1})"
     )

@@ -3,6 +3,7 @@ loops end to end on tiny real demonstrations, and resume."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import pickle
 from pathlib import Path
@@ -353,6 +354,10 @@ def test_a_search_config_error_names_the_key(make_cfg):
         validate(make_cfg(*SEARCH, "task.child_trainings=0"))
     with pytest.raises(Exception, match="strategy"):
         make_cfg(*SEARCH, "task.strategy=grid")
+    with pytest.raises(ValueError, match=r"task\.screen=-1 is not allowed"):
+        validate(make_cfg(*SEARCH, "task.screen=-1"))
+    with pytest.raises(ValueError, match=r"task\.restarts=true .* task\.screen >= 1"):
+        validate(make_cfg(*SEARCH, "task.restarts=true"))
 
 
 def test_search_experiments_compose(make_cfg):
@@ -373,19 +378,34 @@ def test_a_strided_1x1_convolution_child_trains(demos, tmp_path):
 
 # --- the strategies on the surrogate objective ----------------------------------------------
 
-STRATEGIES = ["es", "random", "evolution"]
+# Name → overrides; es-explore: the ES with a screen, restarts and elitist jumps
+# (gfpas.search.loop.Exploration).
+STRATEGIES = {
+    "es": ["task.strategy=es"],
+    "es-explore": [
+        "task.strategy=es",
+        "task.screen=8",
+        "task.restarts=true",
+        "task.elitist=true",
+        "task.window=2",
+    ],
+    "random": ["task.strategy=random"],
+    "evolution": ["task.strategy=evolution"],
+}
 
 
 def surrogate_search(
-    make_cfg, state_dir: Path, strategy: str, seed: int, budget: int, observe=None
+    make_cfg, state_dir: Path, strategy: str, seed: int, budget: int, observe=None, *overrides
 ) -> Tally:
-    """A search at +experiment=search_small's settings, scored by the surrogate of `seed`."""
+    """A search at +experiment=search_small's settings (and `overrides`), scored by the
+    surrogate of `seed`."""
     cfg = make_cfg(
         "+experiment=search_small",
-        f"task.strategy={strategy}",
+        *STRATEGIES[strategy],
         f"task.child_trainings={budget}",
         "task.max_iterations=1000",
         f"seed={seed}",
+        *overrides,
     )
     space = OmegaConf.to_object(cfg.search_space)
     evaluator = SurrogateEvaluator(space, OmegaConf.to_object(cfg.reward), seed)
@@ -407,8 +427,8 @@ def test_a_search_on_the_surrogate_improves_on_its_first_iterates_child(
         improved.append(tally.best_reward > first)
     # Random search and evolution's first population are random draws: one may be the best
     # of a short run by chance (seed 1's first is), so they must improve on most seeds; the
-    # ES on every one.
-    assert all(improved) if strategy == "es" else sum(improved) >= 3, improved
+    # ES on every one (with a screen: on the best of the screen's draws).
+    assert all(improved) if strategy.startswith("es") else sum(improved) >= 3, improved
 
 
 def test_decoding_at_depth_4_from_random_weights_picks_different_layers():
@@ -484,7 +504,7 @@ def test_the_loops_hand_every_iteration_and_child_to_their_observer(make_cfg, tm
     assert [(r.step, r.evaluation.arch) for r in steps] == [
         (i["step"], i["arch"]) for i in tally.iterations
     ]
-    assert all((r.es is not None) == (strategy == "es") for r in steps)
+    assert all((r.es is not None) == strategy.startswith("es") for r in steps)
 
 
 class Prefetching(SurrogateEvaluator):
@@ -510,7 +530,7 @@ class Prefetching(SurrogateEvaluator):
 def test_drawing_ahead_changes_nothing_the_search_decides(make_cfg, tmp_path, strategy):
     overrides = [
         "+experiment=search_small",
-        f"task.strategy={strategy}",
+        *STRATEGIES[strategy],
         "task.child_trainings=45",
         "task.max_iterations=1000",
         "seed=3",
@@ -532,9 +552,13 @@ def test_drawing_ahead_changes_nothing_the_search_decides(make_cfg, tmp_path, st
         assert 0 < ahead.not_prefetched < len(plain.trainings)
 
 
-@pytest.mark.parametrize("strategy", STRATEGIES)
+# Killed at evaluation 20 (within the 30-child budget: most children trained, few penalised),
+# and es-explore also at 5, inside its first screen.
+@pytest.mark.parametrize(
+    ("strategy", "kill_at"), [*((name, 20) for name in STRATEGIES), ("es-explore", 5)]
+)
 def test_a_search_killed_on_the_surrogate_resumes_to_the_same_result(
-    make_cfg, tmp_path, monkeypatch, strategy
+    make_cfg, tmp_path, monkeypatch, strategy, kill_at
 ):
     fresh = surrogate_search(make_cfg, tmp_path / "fresh", strategy, seed=1, budget=30)
     calls = []
@@ -542,8 +566,7 @@ def test_a_search_killed_on_the_surrogate_resumes_to_the_same_result(
 
     def dying_call(self, spec):
         calls.append(1)
-        # Within the 30-child budget: most children trained, few penalised.
-        if len(calls) == 20:
+        if len(calls) == kill_at:
             raise KeyboardInterrupt
         return real_call(self, spec)
 
@@ -554,6 +577,76 @@ def test_a_search_killed_on_the_surrogate_resumes_to_the_same_result(
     resumed = surrogate_search(make_cfg, tmp_path / "killed", strategy, seed=1, budget=30)
     assert [t["key"] for t in resumed.trainings] == [t["key"] for t in fresh.trainings]
     assert resumed.best == fresh.best and resumed.decisions == fresh.decisions
+
+
+def _depth(arch: str) -> int:
+    return sum(layer.startswith(("conv", "fc")) for layer in arch.split("-"))
+
+
+def _by_iteration(records: list) -> list[tuple[list[ChildUsed], SearchIteration]]:
+    """The records of an ES run grouped per iteration: the children first used in it (a
+    screen's before its first iteration count with it) and the iteration's record."""
+    groups, used = [], []
+    for record in records:
+        if isinstance(record, ChildUsed):
+            used.append(record)
+        else:
+            groups.append((used, record))
+            used = []
+    return groups
+
+
+def test_a_screen_starts_the_es_from_the_best_of_its_drawn_controllers(make_cfg, tmp_path):
+    records = []
+    tally = surrogate_search(make_cfg, tmp_path, "es", 2, 40, records.append, "task.screen=12")
+    screened = [r for r in records[:12] if isinstance(r, ChildUsed)]
+    # Twelve draws at depths drawn in 1..12 (all of them new children here).
+    assert len(screened) == 12 and len({_depth(r.evaluation.arch) for r in screened}) > 3
+    best = max(screened, key=lambda r: r.evaluation.reward)
+    first = next(r for r in records if isinstance(r, SearchIteration))
+    # The ES's first centre is the best drawn controller: its child, at its depth.
+    assert first.evaluation.arch == best.evaluation.arch
+    assert first.depth == _depth(best.evaluation.arch)
+    assert tally.decisions[0].startswith("screen 1 at iteration 0")
+
+
+def test_restarts_screen_again_once_the_search_has_converged_after_growth(make_cfg, tmp_path):
+    tally = surrogate_search(
+        make_cfg,
+        tmp_path,
+        "es",
+        0,
+        150,
+        None,
+        "task.screen=8",
+        "task.restarts=true",
+        "task.window=2",
+    )
+    screens = [i for i, d in enumerate(tally.decisions) if d.startswith("screen ")]
+    assert len(screens) >= 2, tally.decisions
+    # Each screen after the first follows growth's stop and the depth's second convergence.
+    for index in screens[1:]:
+        assert "converged again" in tally.decisions[index - 1]
+        assert any("stop growing" in d for d in tally.decisions[:index])
+
+
+def test_an_elitist_es_goes_on_from_the_member_whose_child_beat_every_child(make_cfg, tmp_path):
+    records = []
+    surrogate_search(make_cfg, tmp_path, "es", 0, 120, records.append, "task.elitist=true")
+    groups = _by_iteration(records)
+    jumps, best = 0, float("-inf")
+    for (used, record), (_, after) in itertools.pairwise(groups):
+        members = [r for r in used if r.evaluation.key != record.evaluation.key]
+        leader = max(members, key=lambda r: r.evaluation.reward, default=None)
+        beats = leader is not None and leader.evaluation.reward > max(
+            best, record.evaluation.reward
+        )
+        # (A depth grown after the iteration decodes the jumped-to controller deeper.)
+        if beats and after.depth == record.depth:
+            jumps += 1
+            assert after.evaluation.arch == leader.evaluation.arch
+        best = max([best, *(r.best_reward for r in used)])
+    assert jumps >= 3
 
 
 def test_a_mutation_changes_one_decision_of_a_valid_child():

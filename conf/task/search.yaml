@@ -38,4 +38,12 @@ max_depth: null
 window: 5
 tolerance: 1.0e-4
 patience: 1
+# es: what it adds to the paper's local search (gfpas.search.loop.Exploration; all off, the
+# paper's search): start from the best of `screen` controllers drawn from the initialisation,
+# each at a depth drawn in 1..max depth; restart from a new screen once the search has
+# converged after growth stopped; go on from a member whose child beats every child so far.
+# On the surrogate benchmark (docs/search.md): screen=20 restarts=true elitist=true.
+screen: 0
+restarts: false
+elitist: false
 export_name: null

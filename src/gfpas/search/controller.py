@@ -80,7 +80,10 @@ class Controller:
         self.dim = sum(int(np.prod(shape)) for shape in shapes.values())
 
     def initial_weights(self, seed: int) -> np.ndarray:
-        rng = np.random.default_rng(seed)
+        return self.draw_weights(np.random.default_rng(seed))
+
+    def draw_weights(self, rng: np.random.Generator) -> np.ndarray:
+        """Weights drawn from the paper's initialisation, Laplace(0, init_scale)."""
         return rng.laplace(0.0, self.cfg.init_scale, self.dim).astype(np.float32)
 
     def _unflatten(self, theta: np.ndarray) -> dict[str, np.ndarray]:

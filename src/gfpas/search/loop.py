@@ -8,7 +8,9 @@ es: the controller's weights are optimised by the gradient-free engine. The chil
 last `window` iterations no longer beats the best before them by more than `tolerance`; then a
 layer is added. Growth stops when a depth's best does not beat the shallower ones' best (the
 paper's rule); the rest of the budget is spent at the depth of the best child so far, so that
-an ES that settles its depth early is compared with the others at the same budget.
+an ES that settles its depth early is compared with the others at the same budget. `Exploration`
+adds (all off by default) a screen of drawn controllers to start from, restarts from new
+screens, and elitist jumps to a member that found a new best child.
 
 random: children drawn uniformly from the same space (depth uniform in 1..max depth).
 
@@ -59,6 +61,24 @@ class Growth:
     window: int
     tolerance: float
     patience: int = 1
+
+
+@dataclass(frozen=True)
+class Exploration:
+    """What the ES adds to the paper's local search (all off: the paper's search).
+
+    screen: before the ES starts, this many controllers are drawn from the paper's
+    initialisation, each decoded at a depth drawn uniformly in 1..max depth; the ES starts
+    from the controller whose child is best, at that child's depth, and grows from there.
+    restarts: with a screen, once growth has stopped and the depth the search went back to
+    has converged too, the search starts again from a new screen (its best child kept).
+    elitist: when a perturbed controller's child beats every child of the run so far, the
+    next iteration starts from that controller instead of the update's.
+    """
+
+    screen: int = 0
+    restarts: bool = False
+    elitist: bool = False
 
 
 @dataclass(frozen=True)
@@ -120,8 +140,11 @@ def es_search(
     checkpointer: Checkpointer,
     progress_every_s: float,
     observe: Observer = ignore_records,
+    exploration: Exploration = Exploration(),
 ) -> Tally:
-    hooks = _SearchHooks(controller, evaluator, budget, growth, locality, seed, observe)
+    hooks = _SearchHooks(
+        controller, evaluator, budget, growth, locality, seed, observe, exploration
+    )
     es_loop.run(
         optimizer,
         hooks.evaluate,
@@ -136,8 +159,9 @@ def es_search(
 
 class _SearchHooks(es_loop.Hooks):
     """The controller's population decoded into children and trained, within the budget of
-    child trainings; the spread of the perturbations kept local; depth growth after each step.
-    All of it lives in the checkpoint's extra state."""
+    child trainings; the spread of the perturbations kept local; depth growth after each step;
+    the screens, restarts and elitist jumps of `exploration`. All of it lives in the
+    checkpoint's extra state, so a resumed search decides as an uninterrupted one."""
 
     desc = "search"
 
@@ -150,8 +174,11 @@ class _SearchHooks(es_loop.Hooks):
         locality: LocalityConfig,
         seed: int,
         observe: Observer,
+        exploration: Exploration,
     ) -> None:
         self.observe = observe
+        self.seed = seed
+        self.exploration = exploration
         self.controller = controller
         self.evaluator = evaluator
         self.budget = budget
@@ -176,11 +203,78 @@ class _SearchHooks(es_loop.Hooks):
             # The multiplier of the optimizer's perturbation size c_k (see LocalityConfig).
             "spread": 1.0,
             "tally": None,
+            # Screens done, and whether the next iteration starts with one.
+            "screens": 0,
+            "screen_next": self.exploration.screen > 0,
         }
         self.tally = Tally.from_json(self.extra_state["tally"])
 
     def extra(self) -> dict:
         return {**self.extra_state, "tally": self.tally.to_json()}
+
+    def before_step(self, state: ESState) -> tuple[ESState, bool]:
+        extra = self.extra_state
+        # A screen's children count as this iteration's for save_now.
+        self.used = len(self.tally.trainings)
+        jump = extra.pop("jump", None)
+        if jump is not None:
+            state = state.replace(theta=np.asarray(jump, np.float32))
+        if extra.get("screen_next"):
+            theta = self._screen(state.iteration)
+            if theta is None:
+                return state, True
+            state = state.replace(theta=theta)
+            if state.adam_m is not None:
+                state = state.replace(
+                    adam_m=np.zeros_like(state.adam_m), adam_v=np.zeros_like(state.adam_v)
+                )
+        return state, False
+
+    def _screen(self, iteration: int) -> np.ndarray | None:
+        """Draw `exploration.screen` controllers and their depths, score their children and
+        set the search at the best one's depth; its weights, or None when the budget ran out
+        inside the screen."""
+        extra, tally, controller = self.extra_state, self.tally, self.controller
+        number = extra["screens"]
+        rng = np.random.default_rng([self.seed, number])
+        drawn = []
+        for _ in range(self.exploration.screen):
+            depth = int(rng.integers(1, self.growth.max_depth + 1))
+            theta = controller.draw_weights(rng)
+            drawn.append((theta, depth, controller.decode(theta, depth, seed=len(drawn))))
+        self.evaluator.prefetch(
+            _new_within_budget((spec for *_, spec in drawn), tally, self.evaluator, self.budget)
+        )
+        best: tuple[float, np.ndarray, int] | None = None
+        for theta, depth, spec in drawn:
+            if len(tally.trainings) >= self.budget.child_trainings:
+                tally.decide(
+                    f"stop in screen {number + 1}: {len(tally.trainings)} child trainings "
+                    f"reach the budget of {self.budget.child_trainings}"
+                )
+                return None
+            evaluation = self.evaluator(spec)
+            _count(tally, spec, evaluation, iteration, self.observe)
+            if best is None or evaluation.reward > best[0]:
+                best = (evaluation.reward, theta, depth)
+        reward, theta, depth = best
+        extra.update(
+            depth=depth,
+            first_depth=depth,
+            history=[],
+            depth_best=[],
+            stale_depths=0,
+            growing=True,
+            spread=1.0,
+            screens=number + 1,
+            screen_next=False,
+        )
+        tally.decide(
+            f"screen {number + 1} at iteration {iteration}: the best of "
+            f"{self.exploration.screen} drawn controllers decodes a child of reward "
+            f"{reward:.5f} at depth {depth}; the ES goes on from it"
+        )
+        return theta
 
     def shape(self, population: Population) -> Population:
         # tell() estimates with population.c, so the estimate stays that of the perturbations
@@ -191,7 +285,7 @@ class _SearchHooks(es_loop.Hooks):
         """The centre's child and each member's, trained (or found in the cache); None when
         the budget runs out inside the population, which is then not told."""
         controller, tally, depth = self.controller, self.tally, self.extra_state["depth"]
-        self.used = len(tally.trainings)
+        best_before = tally.best_reward
 
         sampled = controller.cfg.decoding is Decoding.sample
         self.center_spec, center_made = controller.decode_decisions(
@@ -227,7 +321,11 @@ class _SearchHooks(es_loop.Hooks):
             evaluation = self.evaluator(spec)
             _count(tally, spec, evaluation, state.iteration, self.observe)
             evaluations.append(evaluation)
-        return Evaluated(np.array([e.reward for e in evaluations]), evaluations)
+        values = np.array([e.reward for e in evaluations])
+        leader = int(np.argmax(values))
+        if self.exploration.elitist and values[leader] > max(best_before, self.center.reward):
+            self.extra_state["jump"] = population.candidate(leader)
+        return Evaluated(values, evaluations)
 
     def after_step(self, state, info, evaluated, previous) -> bool:
         extra, tally, center, changed = self.extra_state, self.tally, self.center, self.changed
@@ -257,8 +355,15 @@ class _SearchHooks(es_loop.Hooks):
         if state.iteration >= self.budget.max_iterations:
             tally.decide(f"stop: {self.budget.max_iterations} iterations done")
             return True
-        if extra["growing"] and _converged(history, self.growth):
-            _grow(extra, tally, self.growth, state.iteration)
+        if _converged(history, self.growth):
+            if extra["growing"]:
+                _grow(extra, tally, self.growth, state.iteration)
+            elif self.exploration.restarts and self.exploration.screen:
+                extra.update(screen_next=True)
+                tally.decide(
+                    f"depth {depth} converged again at iteration {state.iteration}: "
+                    f"start again from a new screen"
+                )
         return False
 
     def save_now(self, state: ESState) -> bool:
@@ -282,7 +387,9 @@ def _grow(extra: dict, tally: Tally, growth: Growth, iteration: int) -> None:
     best_before = max(extra["depth_best"], default=float("-inf"))
     extra["depth_best"] = [*extra["depth_best"], best_here]
     message = f"depth {depth} converged at iteration {iteration} with best reward {best_here:.5f}"
-    best_depth = growth.start_depth + int(np.argmax(extra["depth_best"]))
+    # The depth this growth started from: a screen's, or start_depth.
+    first_depth = extra.get("first_depth", growth.start_depth)
+    best_depth = first_depth + int(np.argmax(extra["depth_best"]))
     rest = f"stop growing; the rest of the budget at depth {best_depth}"
     improved = best_here > best_before + growth.tolerance
     # Depths in a row that did not beat the shallower best (checkpoints from before

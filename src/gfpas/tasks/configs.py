@@ -249,6 +249,14 @@ class SearchTaskConfig:
     # Growth stops when this many depths in a row have not beaten the shallower depths' best
     # (1: the paper's rule, stop at the first that does not).
     patience: int = 1
+    # es only (gfpas.search.loop.Exploration): start from the best of `screen` controllers
+    # drawn from the paper's initialisation, each at a uniformly drawn depth (0: one
+    # controller at start_depth, the paper's start); with `restarts`, start again from a new
+    # screen once the search has converged after growth stopped; `elitist`: go on from a
+    # perturbed controller whose child beats every child so far.
+    screen: int = 0
+    restarts: bool = False
+    elitist: bool = False
     # The best child is written to conf/model/<export_name>.yaml under paths.root_dir; null
     # to skip. Never the name of a model the checkout ships (gfpas.schema.validate).
     export_name: str | None = None
@@ -268,6 +276,13 @@ class SearchTaskConfig:
             )
         if self.tolerance < 0:
             raise ValueError(f"task.tolerance={self.tolerance!r} is not allowed: must be >= 0")
+        if self.screen < 0:
+            raise ValueError(f"task.screen={self.screen!r} is not allowed: must be >= 0")
+        if self.restarts and not self.screen:
+            raise ValueError(
+                "task.restarts=true is not allowed with task.screen=0: a restart starts from "
+                "a new screen; set task.screen >= 1"
+            )
         if self.export_name is not None:
             check_plain_name("task.export_name", self.export_name)
 

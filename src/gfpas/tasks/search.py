@@ -39,6 +39,7 @@ from gfpas.search.fit import Fit
 from gfpas.search.loop import (
     Budget,
     ChildUsed,
+    Exploration,
     Growth,
     Observer,
     SearchRecord,
@@ -143,6 +144,7 @@ def run_strategy(
             Checkpointer(state_dir),
             cfg.progress_every_s,
             observe,
+            Exploration(task.screen, task.restarts, task.elitist),
         )
     # As many draws as the ES makes evaluations in its iterations (2K + 1 each).
     per_iteration = 2 * cfg.optimizer.population + 1
