@@ -142,6 +142,11 @@ def main() -> None:
     rows.setdefault("random", STRATEGIES["random"])
     for variant in args.variant:
         name, _, overrides = variant.partition("=")
+        if not name or not overrides or name in STRATEGIES:
+            parser.error(
+                f"--variant {variant!r}: expected NAME=OVERRIDE[,OVERRIDE...] with a NAME "
+                f"other than the built-in rows ({', '.join(STRATEGIES)})"
+            )
         rows[name] = overrides.split(",")
     seeds = range(args.first_seed, args.first_seed + args.seeds)
 
@@ -177,7 +182,7 @@ def main() -> None:
         seconds[strategy] = time.perf_counter() - started
         curves[strategy] = np.stack([curve for curve, _ in runs])
         iterations = [i for _, tally in runs for i in tally.iterations]
-        if "changed_fraction" in iterations[0]:
+        if iterations and "changed_fraction" in iterations[0]:
             stats = [
                 np.mean([i[key] for i in iterations])
                 for key in ("changed_fraction", "changed_decisions", "one_or_two_changed")

@@ -553,7 +553,8 @@ def test_drawing_ahead_changes_nothing_the_search_decides(make_cfg, tmp_path, st
 
 
 # Killed at evaluation 20 (within the 30-child budget: most children trained, few penalised),
-# and es-explore also at 5, inside its first screen.
+# and es-explore also at 5, inside its first screen (neither es kill finds a checkpoint to
+# resume from: see the next test for that).
 @pytest.mark.parametrize(
     ("strategy", "kill_at"), [*((name, 20) for name in STRATEGIES), ("es-explore", 5)]
 )
@@ -577,6 +578,94 @@ def test_a_search_killed_on_the_surrogate_resumes_to_the_same_result(
     resumed = surrogate_search(make_cfg, tmp_path / "killed", strategy, seed=1, budget=30)
     assert [t["key"] for t in resumed.trainings] == [t["key"] for t in fresh.trainings]
     assert resumed.best == fresh.best and resumed.decisions == fresh.decisions
+
+
+@pytest.mark.parametrize("moment", ["after a jump", "inside screen 2"])
+def test_an_exploring_search_killed_after_a_jump_or_in_a_later_screen_resumes_the_same(
+    make_cfg, tmp_path, monkeypatch, moment
+):
+    from gfpas.es.checkpoint import Checkpointer
+    from gfpas.search import loop
+
+    calls, marks = [], {"after a jump": [], "inside screen 2": []}
+    real_call, real_before, real_screen = (
+        SurrogateEvaluator.__call__,
+        loop._SearchHooks.before_step,
+        loop._SearchHooks._screen,
+    )
+
+    def counted_call(self, spec):
+        calls.append(1)
+        return real_call(self, spec)
+
+    def marking_before(self, state):
+        if "jump" in self.extra_state:
+            marks["after a jump"].append(len(calls))
+        return real_before(self, state)
+
+    def marking_screen(self, iteration):
+        if self.extra_state.get("screens", 0) == 1:
+            marks["inside screen 2"].append(len(calls))
+        return real_screen(self, iteration)
+
+    monkeypatch.setattr(SurrogateEvaluator, "__call__", counted_call)
+    monkeypatch.setattr(loop._SearchHooks, "before_step", marking_before)
+    monkeypatch.setattr(loop._SearchHooks, "_screen", marking_screen)
+    fresh = surrogate_search(make_cfg, tmp_path / "fresh", "es-explore", 0, 150)
+    # Killed at the second evaluation after the mark: the jump is in the checkpoint but not
+    # made yet, or the screen has started.
+    kill_at = marks[moment][-1] + 2
+
+    def dying_call(self, spec):
+        calls.append(1)
+        if len(calls) == kill_at:
+            raise KeyboardInterrupt
+        return real_call(self, spec)
+
+    calls.clear()
+    monkeypatch.setattr(SurrogateEvaluator, "__call__", dying_call)
+    with pytest.raises(KeyboardInterrupt):
+        surrogate_search(make_cfg, tmp_path / "killed", "es-explore", 0, 150)
+    saved = Checkpointer(tmp_path / "killed").load()
+    assert saved is not None, "killed before any checkpoint: the resume would prove nothing"
+    if moment == "after a jump":
+        assert "jump" in saved.extra
+    else:
+        assert saved.extra["screen_next"] and saved.extra["screens"] == 1
+    monkeypatch.setattr(SurrogateEvaluator, "__call__", real_call)
+    resumed = surrogate_search(make_cfg, tmp_path / "killed", "es-explore", 0, 150)
+    assert [t["key"] for t in resumed.trainings] == [t["key"] for t in fresh.trainings]
+    assert resumed.best == fresh.best and resumed.decisions == fresh.decisions
+
+
+def test_a_screen_that_uses_the_budget_stops_the_search_there(make_cfg, tmp_path, monkeypatch):
+    from gfpas.search import loop
+
+    used_by_screen = []
+    real_evaluate = loop._SearchHooks.evaluate
+
+    def evaluate(self, state, population):
+        used_by_screen.append(len(self.tally.trainings))
+        return real_evaluate(self, state, population)
+
+    monkeypatch.setattr(loop._SearchHooks, "evaluate", evaluate)
+    for decoding in ("greedy", "sample"):
+        options = ("task.screen=12", f"task.controller.decoding={decoding}")
+        used_by_screen.clear()
+        surrogate_search(make_cfg, tmp_path / decoding, "es", 0, 40, None, *options)
+        screened = used_by_screen[0]  # the children new to the run that the screen used
+        # A budget that runs out inside the screen, and one that the screen uses exactly: the
+        # search stops in or after the screen (its last draws may cost nothing), never going
+        # on to score a centre (under sampled decoding, one child more).
+        for budget, decision in (
+            (screened - 2, "stop in screen 1"),
+            (screened, ("stop in screen 1", "stop after screen 1")),
+        ):
+            tally = surrogate_search(
+                make_cfg, tmp_path / f"{decoding}-{budget}", "es", 0, budget, None, *options
+            )
+            assert len(tally.trainings) == budget and not tally.iterations
+            assert tally.decisions[-1].startswith(decision), tally.decisions
 
 
 def _depth(arch: str) -> int:

@@ -74,6 +74,9 @@ class Exploration:
     has converged too, the search starts again from a new screen (its best child kept).
     elitist: when a perturbed controller's child beats every child of the run so far, the
     next iteration starts from that controller instead of the update's.
+
+    A restart sets Adam's moments to zero; the optimizer's iteration count and its gain
+    schedules go on (the search's default, SGD with constant gains, has neither).
     """
 
     screen: int = 0
@@ -188,11 +191,13 @@ class _SearchHooks(es_loop.Hooks):
         self.extra_state: dict = {}
         self.tally = Tally()
         # Of the iteration in progress: its centre's evaluation and child, the child trainings
-        # used before it, and per member how many decisions its perturbation changed.
+        # used before it, per member how many decisions its perturbation changed, and whether
+        # it set an elitist jump.
         self.center: Evaluation | None = None
         self.center_spec: ArchSpec | None = None
         self.used = 0
         self.changed: list[int] = []
+        self.jumped = False
 
     def restore(self, state: ESState) -> None:
         self.extra_state = dict(state.extra) or {
@@ -219,7 +224,7 @@ class _SearchHooks(es_loop.Hooks):
         jump = extra.pop("jump", None)
         if jump is not None:
             state = state.replace(theta=np.asarray(jump, np.float32))
-        if extra.get("screen_next"):
+        if extra.get("screen_next") and self.exploration.screen:
             theta = self._screen(state.iteration)
             if theta is None:
                 return state, True
@@ -235,13 +240,15 @@ class _SearchHooks(es_loop.Hooks):
         set the search at the best one's depth; its weights, or None when the budget ran out
         inside the screen."""
         extra, tally, controller = self.extra_state, self.tally, self.controller
-        number = extra["screens"]
+        number = extra.get("screens", 0)
         rng = np.random.default_rng([self.seed, number])
         drawn = []
         for _ in range(self.exploration.screen):
             depth = int(rng.integers(1, self.growth.max_depth + 1))
             theta = controller.draw_weights(rng)
-            drawn.append((theta, depth, controller.decode(theta, depth, seed=len(drawn))))
+            # Decoded with the seed the centre decodes with next, so that under sampled
+            # decoding the ES's first centre decodes the child it was chosen for.
+            drawn.append((theta, depth, controller.decode(theta, depth, seed=iteration)))
         self.evaluator.prefetch(
             _new_within_budget((spec for *_, spec in drawn), tally, self.evaluator, self.budget)
         )
@@ -257,6 +264,14 @@ class _SearchHooks(es_loop.Hooks):
             _count(tally, spec, evaluation, iteration, self.observe)
             if best is None or evaluation.reward > best[0]:
                 best = (evaluation.reward, theta, depth)
+        if len(tally.trainings) >= self.budget.child_trainings:
+            # The ES would score its centre whatever the budget (a new child, when decoding
+            # samples), so the search stops with the screen that used the budget.
+            tally.decide(
+                f"stop after screen {number + 1}: {len(tally.trainings)} child trainings "
+                f"reach the budget of {self.budget.child_trainings}"
+            )
+            return None
         reward, theta, depth = best
         extra.update(
             depth=depth,
@@ -323,7 +338,12 @@ class _SearchHooks(es_loop.Hooks):
             evaluations.append(evaluation)
         values = np.array([e.reward for e in evaluations])
         leader = int(np.argmax(values))
-        if self.exploration.elitist and values[leader] > max(best_before, self.center.reward):
+        self.jumped = (
+            self.exploration.elitist
+            and evaluations[leader].status == "trained"
+            and values[leader] > max(best_before, self.center.reward)
+        )
+        if self.jumped:
             self.extra_state["jump"] = population.candidate(leader)
         return Evaluated(values, evaluations)
 
@@ -343,6 +363,8 @@ class _SearchHooks(es_loop.Hooks):
             changed_fraction=moved / members,
             changed_decisions=float(np.mean(changed)),
             one_or_two_changed=sum(1 <= n <= 2 for n in changed) / members,
+            # 1: the next iteration starts from the member whose child beat every child.
+            elitist_jump=float(self.jumped),
         )
         self.observe(SearchIteration(info.iteration, depth, center, tally, es=(state, info)))
         extra.update(history=history)
