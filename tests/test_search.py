@@ -379,7 +379,8 @@ def test_a_strided_1x1_convolution_child_trains(demos, tmp_path):
 # --- the strategies on the surrogate objective ----------------------------------------------
 
 # Name → overrides; es-explore: the ES with a screen, restarts and elitist jumps
-# (gfpas.search.loop.Exploration).
+# (gfpas.search.loop.Exploration), screening 8 and converging within 2 iterations so that the
+# tests' short budgets see restarts (the benchmark's es-explore row screens 20, window 5).
 STRATEGIES = {
     "es": ["task.strategy=es"],
     "es-explore": [
