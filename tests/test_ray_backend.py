@@ -1,4 +1,5 @@
-"""evaluation.backend=ray on a 2-node local Ray cluster: the same iterates as serial."""
+"""evaluation.backend=ray on a 2-node local Ray cluster: the same iterates as serial, whether
+an actor reads the population from this node's shared memory or from the object store."""
 
 from __future__ import annotations
 
@@ -43,6 +44,8 @@ def test_the_ray_backend_gives_the_iterates_of_the_serial_one(cluster, noise_tab
         GradientFreeOptimizer(cfg), objectives.noisy_quadratic, theta0, 4, 3, SerialBackend()
     )
     with RayBackend(workers=2, address=cluster.address) as backend:
+        # One actor per node: one reads this node's shared blocks, one the object store.
+        assert sorted(backend.on_this_node) == [False, True]
         spread = optimize(
             GradientFreeOptimizer(cfg), objectives.noisy_quadratic, theta0, 4, 3, backend
         )

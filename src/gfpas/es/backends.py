@@ -1,11 +1,12 @@
 """Where the 2K evaluations of a population run: in this process, or in local worker processes.
 
-Both backends evaluate the same float32 candidates with the same seeds, so for a deterministic
-objective they return identical values. The process backend never pickles a candidate: the
-centre (and, without a shared noise table, the directions) go once per iteration into shared
-memory, each worker forms its members' candidates there, and a task carries only a member
-index and a seed; with a noise table the worker builds the same table once and a direction is
-an offset into it.
+Every backend evaluates the same float32 candidates with the same seeds, so for a deterministic
+objective they return identical values. No backend pickles a candidate: the centre (and,
+without a shared noise table, the directions) are written once per iteration into shared
+memory blocks that workers on this machine read, each worker forms its members' candidates
+there, and a task carries only member indices and seeds; with a noise table the worker builds
+the same table once and a direction is an offset into it. Ray actors on other nodes read the
+same arrays from Ray's object store instead.
 
 Besides a plain objective F(θ, seed) evaluated member by member, a backend runs a *chunk
 evaluator* (adaptation's lockstep rollouts): built once where the evaluations run, by the
@@ -19,10 +20,10 @@ from __future__ import annotations
 import itertools
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from itertools import repeat
-from multiprocessing import shared_memory
+from multiprocessing import resource_tracker, shared_memory
 from typing import Any, Protocol
 
 import numpy as np
@@ -117,8 +118,9 @@ def _evaluator(evaluator: ChunkEvaluator | None) -> ChunkEvaluator:
 
 @dataclass(frozen=True)
 class SharedPopulation:
-    """What a worker needs to form any member of a population: shared-memory block names and
-    shapes, the perturbation size, and the noise table's key when directions are offsets."""
+    """What a worker on this machine needs to form any member of a population: shared-memory
+    block names and shapes, the perturbation size, and the noise table's key when directions
+    are offsets."""
 
     center: str
     dim: int
@@ -127,6 +129,35 @@ class SharedPopulation:
     directions: int
     offsets: tuple[int, ...] | None
     table: tuple | None
+
+    def candidates(self, members: range) -> Iterator[np.ndarray]:
+        center = np.ndarray((self.dim,), np.float32, _attach(self.center).buf)
+        deltas = None
+        if self.deltas is not None:
+            shape = (self.directions, self.dim)
+            deltas = np.ndarray(shape, np.float32, _attach(self.deltas).buf)
+        for j in members:
+            yield member_candidate(center, self.c, j, deltas, self.table, self.offsets)
+
+
+@dataclass(frozen=True)
+class StoredPopulation:
+    """The same for a Ray actor on another node: the centre (and fresh directions) as
+    references into Ray's object store, which ships them to that node once per iteration."""
+
+    center: Any  # ray.ObjectRef of a float32 array
+    c: float
+    deltas: Any | None
+    offsets: tuple[int, ...] | None
+    table: tuple | None
+
+    def candidates(self, members: range) -> Iterator[np.ndarray]:
+        import ray
+
+        center = ray.get(self.center)
+        deltas = None if self.deltas is None else ray.get(self.deltas)
+        for j in members:
+            yield member_candidate(center, self.c, j, deltas, self.table, self.offsets)
 
 
 class _SharedBlock:
@@ -149,6 +180,40 @@ class _SharedBlock:
             self.memory = None
 
 
+class PopulationBlocks:
+    """The shared-memory blocks a backend rewrites each iteration with the population's centre
+    (and directions drawn afresh): a copy of about 1 ms for a 2.2 M-weight centre, where
+    pickling it to each worker, or `ray.put` of a new object, costs ten times that."""
+
+    def __init__(self) -> None:
+        self._center, self._deltas = _SharedBlock(), _SharedBlock()
+
+    def share(
+        self, population: Population | None, center: np.ndarray | None = None
+    ) -> SharedPopulation:
+        """Write the centre (and fresh directions) into the blocks; with no population,
+        `center` alone (every member is the centre)."""
+        if population is None:
+            center = np.asarray(center, dtype=np.float32)
+            held = self._center.holding(center)
+            return SharedPopulation(held, center.size, 0.0, None, 0, None, None)
+        center = np.asarray(population.center, dtype=np.float32)
+        table = population.table_key
+        return SharedPopulation(
+            center=self._center.holding(center),
+            dim=center.size,
+            c=float(population.c),
+            deltas=None if table else self._deltas.holding(np.asarray(population.deltas)),
+            directions=len(population.deltas),
+            offsets=tuple(int(o) for o in population.offsets) if table else None,
+            table=table,
+        )
+
+    def close(self) -> None:
+        self._center.close()
+        self._deltas.close()
+
+
 # In a worker: attached blocks by name, and noise tables by key, kept across iterations.
 _attached: dict[str, shared_memory.SharedMemory] = {}
 _tables: dict[tuple, NoiseTable] = {}
@@ -156,9 +221,14 @@ _tables: dict[tuple, NoiseTable] = {}
 
 def _attach(name: str) -> shared_memory.SharedMemory:
     if name not in _attached:
-        # Spawned workers share their parent's resource tracker, so attaching registers nothing
-        # new; the parent, which created the block, unlinks it.
-        _attached[name] = shared_memory.SharedMemory(name=name)
+        block = shared_memory.SharedMemory(name=name)
+        if _WORKER.get("own_tracker"):
+            # A Ray actor is not the backend's child: attaching registered the block with
+            # the actor's own resource tracker, which would unlink it when the actor ends.
+            # The process that created the block unlinks it.
+            resource_tracker.unregister(block._name, "shared_memory")
+        # (Spawned pool workers share their parent's tracker, so attaching adds nothing.)
+        _attached[name] = block
     return _attached[name]
 
 
@@ -197,21 +267,20 @@ def contiguous_chunks(count: int, parts: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in itertools.pairwise(bounds) if b > a]
 
 
-def _shared_candidate(shared: SharedPopulation, member: int) -> np.ndarray:
-    center = np.ndarray((shared.dim,), np.float32, _attach(shared.center).buf)
-    deltas = None
-    if shared.deltas is not None:
-        deltas = np.ndarray((shared.directions, shared.dim), np.float32, _attach(shared.deltas).buf)
-    return member_candidate(center, shared.c, member, deltas, shared.table, shared.offsets)
+SpreadPopulation = SharedPopulation | StoredPopulation
 
 
-def _evaluate_chunk(shared: SharedPopulation, first: int, end: int, args: list[Any]) -> list[Any]:
-    rows = np.stack([_shared_candidate(shared, j) for j in range(first, end)])
+def _evaluate_chunk(source: SpreadPopulation, first: int, end: int, args: list[Any]) -> list[Any]:
+    rows = np.stack(list(source.candidates(range(first, end))))
     return _evaluator(_WORKER.get("evaluator"))(rows, args)
 
 
-def _evaluate_member(objective: Objective, shared: SharedPopulation, member: int, seed: int):
-    return objective(_shared_candidate(shared, member), seed)
+def _evaluate_members(
+    objective: Objective, source: SpreadPopulation, first: int, seeds: list[int]
+) -> list[float]:
+    members = range(first, first + len(seeds))
+    candidates = source.candidates(members)
+    return [float(objective(theta, seed)) for theta, seed in zip(candidates, seeds, strict=True)]
 
 
 class ProcessBackend:
@@ -226,28 +295,12 @@ class ProcessBackend:
             raise ValueError(f"evaluation.workers={workers!r} is not allowed: must be >= 1")
         self.workers = workers
         self._pool = worker_pool(workers, _init_worker, (setup,))
-        self._center, self._deltas = _SharedBlock(), _SharedBlock()
+        self._blocks = PopulationBlocks()
 
     def share(
         self, population: Population | None, center: np.ndarray | None = None
     ) -> SharedPopulation:
-        """Write the centre (and directions drawn afresh) into shared memory; with no
-        population, `center` alone (every member is the centre)."""
-        if population is None:
-            center = np.asarray(center, dtype=np.float32)
-            held = self._center.holding(center)
-            return SharedPopulation(held, center.size, 0.0, None, 0, None, None)
-        center = np.asarray(population.center, dtype=np.float32)
-        table = population.table_key
-        return SharedPopulation(
-            center=self._center.holding(center),
-            dim=center.size,
-            c=float(population.c),
-            deltas=None if table else self._deltas.holding(np.asarray(population.deltas)),
-            directions=len(population.deltas),
-            offsets=tuple(int(o) for o in population.offsets) if table else None,
-            table=table,
-        )
+        return self._blocks.share(population, center)
 
     def evaluate_chunks(
         self, center: np.ndarray, population: Population | None, args: list[Any]
@@ -262,16 +315,18 @@ class ProcessBackend:
         return [result for future in futures for result in future.result()]
 
     def evaluate(self, objective: Objective, population: Population) -> np.ndarray:
+        """One task per member, so a slow member does not hold back a whole chunk."""
         shared = self.share(population)
         members = range(len(population))
-        seeds = (int(s) for s in population.seeds)
-        values = self._pool.map(_evaluate_member, repeat(objective), repeat(shared), members, seeds)
-        return np.fromiter(values, dtype=np.float64)
+        seeds = ([int(s)] for s in population.seeds)
+        values = self._pool.map(
+            _evaluate_members, repeat(objective), repeat(shared), members, seeds
+        )
+        return np.array([value for [value] in values], dtype=np.float64)
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
-        self._center.close()
-        self._deltas.close()
+        self._blocks.close()
 
     def __enter__(self) -> ProcessBackend:
         return self
@@ -284,39 +339,26 @@ class _EvaluationActor:
     """A long-lived Ray actor on one core: evaluates a contiguous chunk of each population."""
 
     def __init__(self, setup: Callable[[], ChunkEvaluator] | None = None) -> None:
+        # Its own resource tracker (see _attach) is a process: started here, not on the first
+        # population.
+        _WORKER["own_tracker"] = True
+        resource_tracker.ensure_running()
         _init_worker(setup)
 
+    def node(self) -> str:
+        import ray
+
+        return ray.get_runtime_context().get_node_id()
+
     def evaluate_chunk(
-        self,
-        center: np.ndarray,
-        deltas: np.ndarray | None,
-        table: tuple | None,
-        offsets: tuple[int, ...] | None,
-        c: float,
-        first: int,
-        end: int,
-        args: list[Any],
+        self, source: SpreadPopulation, first: int, end: int, args: list[Any]
     ) -> list[Any]:
-        rows = np.stack(
-            [member_candidate(center, c, j, deltas, table, offsets) for j in range(first, end)]
-        )
-        return _evaluator(_WORKER.get("evaluator"))(rows, args)
+        return _evaluate_chunk(source, first, end, args)
 
     def evaluate(
-        self,
-        objective: Objective,
-        center: np.ndarray,
-        deltas: np.ndarray | None,
-        table: tuple | None,
-        offsets: tuple[int, ...] | None,
-        c: float,
-        members: list[int],
-        seeds: list[int],
+        self, objective: Objective, source: SpreadPopulation, first: int, seeds: list[int]
     ) -> list[float]:
-        return [
-            float(objective(member_candidate(center, c, j, deltas, table, offsets), seed))
-            for j, seed in zip(members, seeds, strict=True)
-        ]
+        return _evaluate_members(objective, source, first, seeds)
 
 
 def connect_ray(address: str, workers: int) -> None:
@@ -335,10 +377,11 @@ def connect_ray(address: str, workers: int) -> None:
 
 
 class RayBackend:
-    """`workers` long-lived Ray actors (one CPU and one BLAS thread each); per iteration the
-    centre and the directions are put once in the object store (with a noise table only the
-    offsets travel), and the population is split into contiguous chunks, one per actor, as
-    EvoTorch splits it. Actors read the arrays zero-copy and form their candidates."""
+    """`workers` long-lived Ray actors (one CPU and one BLAS thread each); the population is
+    split into contiguous chunks, one per actor, as EvoTorch splits it, and each actor forms
+    its own candidates. Per iteration the centre and the directions travel once (with a noise
+    table only the offsets): actors on this process's node read them from the backend's
+    shared-memory blocks, actors on other nodes from one `ray.put` of each, zero-copy."""
 
     def __init__(
         self,
@@ -353,18 +396,34 @@ class RayBackend:
         connect_ray(address, workers)
         actor = ray.remote(num_cpus=1)(_EvaluationActor)
         self._actors = [actor.remote(setup) for _ in range(workers)]
+        here = ray.get_runtime_context().get_node_id()
+        self.on_this_node = [
+            node == here for node in ray.get([a.node.remote() for a in self._actors])
+        ]
+        self._blocks = PopulationBlocks()
 
-    def _put(self, center: np.ndarray, population: Population | None) -> tuple:
-        """The object-store references (and small values) actors form candidates from."""
+    def _sources(self, center: np.ndarray, population: Population | None) -> list:
+        """What each actor forms its candidates from: the shared blocks on this node, the
+        object store elsewhere (each written only if some actor reads it)."""
         import ray
 
-        center = ray.put(np.asarray(center, dtype=np.float32))
-        if population is None:
-            return center, None, None, None, 0.0
-        table = population.table_key
-        deltas = None if table else ray.put(np.asarray(population.deltas, dtype=np.float32))
-        offsets = tuple(int(o) for o in population.offsets) if table else None
-        return center, deltas, table, offsets, float(population.c)
+        shared = stored = None
+        if any(self.on_this_node):
+            shared = self._blocks.share(population, center)
+        if not all(self.on_this_node):
+            if population is None:
+                ref = ray.put(np.asarray(center, dtype=np.float32))
+                stored = StoredPopulation(ref, 0.0, None, None, None)
+            else:
+                table = population.table_key
+                stored = StoredPopulation(
+                    center=ray.put(np.asarray(population.center, dtype=np.float32)),
+                    c=float(population.c),
+                    deltas=None if table else ray.put(np.asarray(population.deltas, np.float32)),
+                    offsets=tuple(int(o) for o in population.offsets) if table else None,
+                    table=table,
+                )
+        return [shared if here else stored for here in self.on_this_node]
 
     def _chunks(self, count: int) -> list[tuple]:
         # Fewer members than actors leave the last actors idle.
@@ -375,29 +434,21 @@ class RayBackend:
     ) -> list[Any]:
         import ray
 
-        shared = self._put(center, population)
+        sources = self._sources(center, population)
         chunks = [
-            actor.evaluate_chunk.remote(*shared, a, b, args[a:b])
-            for actor, (a, b) in self._chunks(len(args))
+            actor.evaluate_chunk.remote(source, a, b, args[a:b])
+            for (actor, (a, b)), source in zip(self._chunks(len(args)), sources, strict=False)
         ]
         return [result for chunk in ray.get(chunks) for result in chunk]
 
     def evaluate(self, objective: Objective, population: Population) -> np.ndarray:
         import ray
 
-        center, deltas, table, offsets, c = self._put(population.center, population)
+        sources = self._sources(population.center, population)
+        seeds = [int(s) for s in population.seeds]
         chunks = [
-            actor.evaluate.remote(
-                objective,
-                center,
-                deltas,
-                table,
-                offsets,
-                c,
-                list(range(a, b)),
-                [int(s) for s in population.seeds[a:b]],
-            )
-            for actor, (a, b) in self._chunks(len(population))
+            actor.evaluate.remote(objective, source, a, seeds[a:b])
+            for (actor, (a, b)), source in zip(self._chunks(len(population)), sources, strict=False)
         ]
         return np.array([v for chunk in ray.get(chunks) for v in chunk], dtype=np.float64)
 
@@ -407,6 +458,7 @@ class RayBackend:
         for actor in self._actors:
             ray.kill(actor)
         self._actors = []
+        self._blocks.close()
 
     def __enter__(self) -> RayBackend:
         return self
