@@ -15,10 +15,17 @@ help: ## Show this list of targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | \
 		awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-12s\033[0m %s\n", $$1, $$2}'
 
-$(VENV)/.installed: pyproject.toml
+# hydra/launcher=ray_cluster's plugin (the `cluster` extra's pin in pyproject.toml), installed
+# beside the venv's packages, not among them: every composition of a process that sees it pays
+# for its AWS config, so only the processes that put it on PYTHONPATH do (make test's sweep).
+RAY_LAUNCHER := hydra-ray-launcher==1.2.2
+RAY_LAUNCHER_DIR := $(VENV)/plugins/hydra-ray-launcher
+
+$(VENV)/.installed: pyproject.toml Makefile
 	python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet torch==$(TORCH_VERSION)
 	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet --no-deps --upgrade --target $(RAY_LAUNCHER_DIR) $(RAY_LAUNCHER)
 	touch $@
 
 install: $(VENV)/.installed ## Create .venv with torch (CPU) and gfpas + dev tools

@@ -38,8 +38,10 @@ def make_cfg(tmp_path: Path) -> Callable[..., DictConfig]:
 def run_cli(tmp_path: Path) -> Callable[..., subprocess.CompletedProcess]:
     """Run `python -m gfpas ...` in a subprocess with GFPAS_ROOT=tmp_path."""
 
-    def _run(*args: str, check: bool = True, timeout: float = 300) -> subprocess.CompletedProcess:
-        env = {**os.environ, "GFPAS_ROOT": str(tmp_path)}
+    def _run(
+        *args: str, check: bool = True, timeout: float = 300, env: dict[str, str] | None = None
+    ) -> subprocess.CompletedProcess:
+        env = {**os.environ, **(env or {}), "GFPAS_ROOT": str(tmp_path)}
         env.pop("MLFLOW_TRACKING_URI", None)
         result = subprocess.run(
             [sys.executable, "-m", "gfpas", *args],
