@@ -86,7 +86,10 @@ BACKEND_TASKS = {
 }  # fmt: skip
 
 
-@pytest.mark.parametrize("task", sorted(BACKEND_TASKS))
+# task=adapt on the backends is also covered, member by member, by test_adapt.py's
+# test_a_backend_drives_the_members_and_the_centre_that_the_evaluator_drives_here: its whole
+# run here is in make test-slow, to keep make test near its budget.
+@pytest.mark.parametrize("task", ["es_bench", pytest.param("adapt", marks=pytest.mark.slow)])
 def test_a_population_task_gives_the_same_result_on_either_backend(make_cfg, tmp_path, task):
     results = {}
     for backend in ("serial", "process"):

@@ -81,6 +81,9 @@ def test_checkpoints_load_with_weights_only(make_cfg):
     assert checkpoint["epoch"] == 1 and "state_dict" in checkpoint  # index of the last epoch
 
 
+# In make test-slow: test_faults.py resumes a training killed mid-epoch to the same weights,
+# and test_tracking.py closes a killed run as KILLED; this one does both through the CLI.
+@pytest.mark.slow
 def test_a_killed_training_resumes_from_its_last_checkpoint(tmp_path, run_cli, store):
     # Enough epochs that the kill at the first checkpoint lands well before the end.
     args = [*TINY, "task.epochs=40", "task.eval_episodes=0"]

@@ -221,8 +221,10 @@ def test_a_tiny_search_improves_on_its_first_iterate(make_cfg, store, tmp_path):
     ("strategy", "backend"),
     [
         ("es", "process"),
-        ("random", "process"),
-        ("evolution", "process"),
+        # The strategies share the prefetch path (_prefetch_ahead) that es-process takes;
+        # make test-slow runs them too, to keep make test near its budget.
+        pytest.param("random", "process", marks=pytest.mark.slow),
+        pytest.param("evolution", "process", marks=pytest.mark.slow),
         pytest.param("es", "ray", marks=pytest.mark.slow),
     ],
 )

@@ -211,6 +211,7 @@ def test_a_step_shared_by_namespaces_with_different_axes_is_refused():
     log_metrics({"es/step_size": 0.1, "adapt/reward_pct": 2.0}, step=3)
 
 
+@pytest.mark.slow  # two CLI runs of its own, for what the console shows
 def test_output_is_quiet_by_default_and_verbose_shows_the_libraries(run_cli):
     args = ["task=bc", "model=tiny", "preset=smoke", "task.eval_episodes=0"]
     quiet = run_cli(*args)
