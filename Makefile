@@ -18,17 +18,24 @@ help: ## Show this list of targets
 # hydra/launcher=ray_cluster's plugin (the `cluster` extra's pin in pyproject.toml), installed
 # beside the venv's packages, not among them: every composition of a process that sees it pays
 # for its AWS config, so only the processes that put it on PYTHONPATH do (make test's sweep).
-RAY_LAUNCHER := hydra-ray-launcher==1.2.2
+# --no-deps: the venv has what its local launcher imports (ray); the plugin's cloudpickle<3
+# and boto3 are for its AWS launcher.
+RAY_LAUNCHER_VERSION := 1.2.2
 RAY_LAUNCHER_DIR := $(VENV)/plugins/hydra-ray-launcher
 
-$(VENV)/.installed: pyproject.toml Makefile
+$(VENV)/.installed: pyproject.toml
 	python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet torch==$(TORCH_VERSION)
 	$(PY) -m pip install --quiet -e '.[dev]'
-	$(PY) -m pip install --quiet --no-deps --upgrade --target $(RAY_LAUNCHER_DIR) $(RAY_LAUNCHER)
 	touch $@
 
-install: $(VENV)/.installed ## Create .venv with torch (CPU) and gfpas + dev tools
+$(RAY_LAUNCHER_DIR)/.installed-$(RAY_LAUNCHER_VERSION): | $(VENV)/.installed
+	rm -rf $(RAY_LAUNCHER_DIR)
+	$(PY) -m pip install --quiet --no-deps --target $(RAY_LAUNCHER_DIR) \
+		hydra-ray-launcher==$(RAY_LAUNCHER_VERSION)
+	touch $@
+
+install: $(VENV)/.installed $(RAY_LAUNCHER_DIR)/.installed-$(RAY_LAUNCHER_VERSION) ## Create .venv with torch (CPU) and gfpas + dev tools
 
 reproduce-tables: install ## The paper's study end to end + report in docs/report/$(PRESET) (PRESET=smoke|quick|paper, NETWORKS=searched|shipped)
 	$(PY) -m gfpas.pipeline --preset $(PRESET) --networks $(NETWORKS)

@@ -1,5 +1,10 @@
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import time
+from multiprocessing import shared_memory
 from pathlib import Path
 
 import numpy as np
@@ -134,3 +139,36 @@ def test_only_the_population_tasks_read_the_backend():
     tasks = Path(gfpas.tasks.__file__).parent
     readers = {p.stem for p in tasks.glob("*.py") if "cfg.evaluation" in p.read_text()}
     assert readers == {"es_bench", "adapt", "search"}
+
+
+HOLDS_TOKEN = """
+import sys
+from gfpas.es.backends import holds_token
+print(holds_token(sys.argv[1], bytes.fromhex(sys.argv[2])))
+"""
+
+
+def test_another_process_sees_a_probe_block_by_its_token_and_leaves_it_in_place():
+    """How the Ray backend finds the actors that can read its shared memory: a process of its
+    own (as an actor is: not a child sharing this resource tracker) finds the token in the
+    block, refuses another token or a missing block, and its exit does not unlink the block."""
+    token = os.urandom(16)
+    block = shared_memory.SharedMemory(create=True, size=len(token))
+    block.buf[: len(token)] = token
+
+    def seen(name: str, expected: bytes) -> str:
+        command = [sys.executable, "-c", HOLDS_TOKEN, name, expected.hex()]
+        return subprocess.run(command, capture_output=True, text=True, check=True).stdout.strip()
+
+    try:
+        assert seen(block.name, token) == "True"
+        assert seen(block.name, bytes(len(token))) == "False"
+        assert seen(block.name + "_missing", token) == "False"
+        # The other processes' resource trackers have ended with them: the block is still here.
+        time.sleep(0.5)
+        again = shared_memory.SharedMemory(name=block.name)
+        assert bytes(again.buf[: len(token)]) == token
+        again.close()
+    finally:
+        block.close()
+        block.unlink()

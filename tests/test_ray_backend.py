@@ -45,7 +45,7 @@ def test_the_ray_backend_gives_the_iterates_of_the_serial_one(cluster, noise_tab
     )
     with RayBackend(workers=2, address=cluster.address) as backend:
         # One actor per node: one reads this node's shared blocks, one the object store.
-        assert sorted(backend.on_this_node) == [False, True]
+        assert sorted(backend.shares_memory) == [False, True]
         spread = optimize(
             GradientFreeOptimizer(cfg), objectives.noisy_quadratic, theta0, 4, 3, backend
         )

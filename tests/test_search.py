@@ -221,8 +221,10 @@ def test_a_tiny_search_improves_on_its_first_iterate(make_cfg, store, tmp_path):
     ("strategy", "backend"),
     [
         ("es", "process"),
-        # The strategies share the prefetch path (_prefetch_ahead) that es-process takes;
-        # make test-slow runs them too, to keep make test near its budget.
+        # Every strategy hands its children to the workers through evaluator.prefetch, which
+        # es-process exercises here; random's and evolution's drawing ahead is checked in
+        # make test by test_drawing_ahead_changes_nothing_the_search_decides. These two
+        # run in make test-slow, to keep make test near its budget.
         pytest.param("random", "process", marks=pytest.mark.slow),
         pytest.param("evolution", "process", marks=pytest.mark.slow),
         pytest.param("es", "ray", marks=pytest.mark.slow),

@@ -1,4 +1,5 @@
-"""Where the 2K evaluations of a population run: in this process, or in local worker processes.
+"""Where the 2K evaluations of a population run: in this process, in local worker processes,
+or in Ray actors.
 
 Every backend evaluates the same float32 candidates with the same seeds, so for a deterministic
 objective they return identical values. No backend pickles a candidate: the centre (and,
@@ -345,10 +346,14 @@ class _EvaluationActor:
         resource_tracker.ensure_running()
         _init_worker(setup)
 
-    def node(self) -> str:
+    def shares_memory_with(self, node: str, probe: str, token: bytes) -> bool:
+        """Whether this actor can read the driver's shared-memory blocks: it runs on the
+        driver's node `node`, and it finds `token` in the driver's block `probe`. (A Ray Client
+        driver, ray://, is told the server's node id; a container may share a node id without
+        sharing /dev/shm.)"""
         import ray
 
-        return ray.get_runtime_context().get_node_id()
+        return ray.get_runtime_context().get_node_id() == node and holds_token(probe, token)
 
     def evaluate_chunk(
         self, source: SpreadPopulation, first: int, end: int, args: list[Any]
@@ -359,6 +364,20 @@ class _EvaluationActor:
         self, objective: Objective, source: SpreadPopulation, first: int, seeds: list[int]
     ) -> list[float]:
         return _evaluate_members(objective, source, first, seeds)
+
+
+def holds_token(name: str, token: bytes) -> bool:
+    """Whether this process sees the shared-memory block `name`, beginning with `token`. The
+    block is not registered with this process's resource tracker, so it stays its creator's."""
+    try:
+        block = shared_memory.SharedMemory(name=name)
+    except OSError:
+        return False
+    resource_tracker.unregister(block._name, "shared_memory")
+    try:
+        return bytes(block.buf[: len(token)]) == token
+    finally:
+        block.close()
 
 
 def connect_ray(address: str, workers: int) -> None:
@@ -380,8 +399,9 @@ class RayBackend:
     """`workers` long-lived Ray actors (one CPU and one BLAS thread each); the population is
     split into contiguous chunks, one per actor, as EvoTorch splits it, and each actor forms
     its own candidates. Per iteration the centre and the directions travel once (with a noise
-    table only the offsets): actors on this process's node read them from the backend's
-    shared-memory blocks, actors on other nodes from one `ray.put` of each, zero-copy."""
+    table only the offsets): actors that share this process's memory (its node, its /dev/shm)
+    read them from the backend's shared-memory blocks, the others from one `ray.put` of each,
+    zero-copy on their node."""
 
     def __init__(
         self,
@@ -396,21 +416,34 @@ class RayBackend:
         connect_ray(address, workers)
         actor = ray.remote(num_cpus=1)(_EvaluationActor)
         self._actors = [actor.remote(setup) for _ in range(workers)]
-        here = ray.get_runtime_context().get_node_id()
-        self.on_this_node = [
-            node == here for node in ray.get([a.node.remote() for a in self._actors])
-        ]
         self._blocks = PopulationBlocks()
+        self.shares_memory = self._probe_shared_memory()
+
+    def _probe_shared_memory(self) -> list[bool]:
+        """Per actor, whether it reads this process's shared-memory blocks (else the object
+        store): asked once, with a block holding a random token."""
+        import ray
+
+        node = ray.get_runtime_context().get_node_id()
+        token = os.urandom(16)
+        probe = shared_memory.SharedMemory(create=True, size=len(token))
+        try:
+            probe.buf[: len(token)] = token
+            asked = [a.shares_memory_with.remote(node, probe.name, token) for a in self._actors]
+            return ray.get(asked)
+        finally:
+            probe.close()
+            probe.unlink()
 
     def _sources(self, center: np.ndarray, population: Population | None) -> list:
-        """What each actor forms its candidates from: the shared blocks on this node, the
-        object store elsewhere (each written only if some actor reads it)."""
+        """What each actor forms its candidates from: the shared blocks where it can read
+        them, the object store elsewhere (each written only if some actor reads it)."""
         import ray
 
         shared = stored = None
-        if any(self.on_this_node):
+        if any(self.shares_memory):
             shared = self._blocks.share(population, center)
-        if not all(self.on_this_node):
+        if not all(self.shares_memory):
             if population is None:
                 ref = ray.put(np.asarray(center, dtype=np.float32))
                 stored = StoredPopulation(ref, 0.0, None, None, None)
@@ -423,7 +456,7 @@ class RayBackend:
                     offsets=tuple(int(o) for o in population.offsets) if table else None,
                     table=table,
                 )
-        return [shared if here else stored for here in self.on_this_node]
+        return [shared if reads else stored for reads in self.shares_memory]
 
     def _chunks(self, count: int) -> list[tuple]:
         # Fewer members than actors leave the last actors idle.
