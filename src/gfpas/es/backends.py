@@ -181,6 +181,33 @@ class _SharedBlock:
             self.memory = None
 
 
+@dataclass(frozen=True)
+class _Travelling:
+    """What a population's evaluations need besides member indices and seeds: the centre as
+    float32, fresh directions (None with a noise table, or for the centre repeated), and the
+    perturbation size, offsets and table key."""
+
+    center: np.ndarray
+    deltas: np.ndarray | None
+    c: float
+    offsets: tuple[int, ...] | None
+    table: tuple | None
+
+
+def _travelling(population: Population | None, center: np.ndarray | None) -> _Travelling:
+    """`population`'s, or (None) `center` alone, every member being the centre."""
+    if population is None:
+        return _Travelling(np.asarray(center, np.float32), None, 0.0, None, None)
+    table = population.table_key
+    return _Travelling(
+        center=np.asarray(population.center, np.float32),
+        deltas=None if table else np.asarray(population.deltas, np.float32),
+        c=float(population.c),
+        offsets=tuple(int(o) for o in population.offsets) if table else None,
+        table=table,
+    )
+
+
 class PopulationBlocks:
     """The shared-memory blocks a backend rewrites each iteration with the population's centre
     (and directions drawn afresh): a copy of about 1 ms for a 2.2 M-weight centre, where
@@ -194,20 +221,16 @@ class PopulationBlocks:
     ) -> SharedPopulation:
         """Write the centre (and fresh directions) into the blocks; with no population,
         `center` alone (every member is the centre)."""
-        if population is None:
-            center = np.asarray(center, dtype=np.float32)
-            held = self._center.holding(center)
-            return SharedPopulation(held, center.size, 0.0, None, 0, None, None)
-        center = np.asarray(population.center, dtype=np.float32)
-        table = population.table_key
+        parts = _travelling(population, center)
+        deltas = parts.deltas
         return SharedPopulation(
-            center=self._center.holding(center),
-            dim=center.size,
-            c=float(population.c),
-            deltas=None if table else self._deltas.holding(np.asarray(population.deltas)),
-            directions=len(population.deltas),
-            offsets=tuple(int(o) for o in population.offsets) if table else None,
-            table=table,
+            center=self._center.holding(parts.center),
+            dim=parts.center.size,
+            c=parts.c,
+            deltas=None if deltas is None else self._deltas.holding(deltas),
+            directions=0 if deltas is None else len(deltas),
+            offsets=parts.offsets,
+            table=parts.table,
         )
 
     def close(self) -> None:
@@ -220,16 +243,20 @@ _attached: dict[str, shared_memory.SharedMemory] = {}
 _tables: dict[tuple, NoiseTable] = {}
 
 
+def _attach_untracked(name: str) -> shared_memory.SharedMemory:
+    """Attach block `name` without leaving it registered with this process's own resource
+    tracker, which would unlink it when this process ends: the creator of a block unlinks it."""
+    block = shared_memory.SharedMemory(name=name)
+    resource_tracker.unregister(block._name, "shared_memory")
+    return block
+
+
 def _attach(name: str) -> shared_memory.SharedMemory:
     if name not in _attached:
-        block = shared_memory.SharedMemory(name=name)
-        if _WORKER.get("own_tracker"):
-            # A Ray actor is not the backend's child: attaching registered the block with
-            # the actor's own resource tracker, which would unlink it when the actor ends.
-            # The process that created the block unlinks it.
-            resource_tracker.unregister(block._name, "shared_memory")
-        # (Spawned pool workers share their parent's tracker, so attaching adds nothing.)
-        _attached[name] = block
+        # A Ray actor is not the backend's child and has a tracker of its own; spawned pool
+        # workers share their parent's, so attaching there adds nothing to untrack.
+        own = _WORKER.get("own_tracker")
+        _attached[name] = _attach_untracked(name) if own else shared_memory.SharedMemory(name=name)
     return _attached[name]
 
 
@@ -370,10 +397,9 @@ def holds_token(name: str, token: bytes) -> bool:
     """Whether this process sees the shared-memory block `name`, beginning with `token`. The
     block is not registered with this process's resource tracker, so it stays its creator's."""
     try:
-        block = shared_memory.SharedMemory(name=name)
+        block = _attach_untracked(name)
     except OSError:
         return False
-    resource_tracker.unregister(block._name, "shared_memory")
     try:
         return bytes(block.buf[: len(token)]) == token
     finally:
@@ -444,18 +470,14 @@ class RayBackend:
         if any(self.shares_memory):
             shared = self._blocks.share(population, center)
         if not all(self.shares_memory):
-            if population is None:
-                ref = ray.put(np.asarray(center, dtype=np.float32))
-                stored = StoredPopulation(ref, 0.0, None, None, None)
-            else:
-                table = population.table_key
-                stored = StoredPopulation(
-                    center=ray.put(np.asarray(population.center, dtype=np.float32)),
-                    c=float(population.c),
-                    deltas=None if table else ray.put(np.asarray(population.deltas, np.float32)),
-                    offsets=tuple(int(o) for o in population.offsets) if table else None,
-                    table=table,
-                )
+            parts = _travelling(population, center)
+            stored = StoredPopulation(
+                center=ray.put(parts.center),
+                c=parts.c,
+                deltas=None if parts.deltas is None else ray.put(parts.deltas),
+                offsets=parts.offsets,
+                table=parts.table,
+            )
         return [shared if reads else stored for reads in self.shares_memory]
 
     def _chunks(self, count: int) -> list[tuple]:
