@@ -6,6 +6,8 @@ PY := $(VENV)/bin/python
 TORCH_VERSION := 2.13.0
 PRESET ?= quick
 NETWORKS ?= searched
+# Seeds of the comparison of search strategies; empty: the preset's (smoke 2, quick 1, paper 3).
+SEARCH_SEEDS ?=
 export SDL_VIDEODRIVER ?= offscreen
 
 .DEFAULT_GOAL := help
@@ -37,8 +39,9 @@ $(RAY_LAUNCHER_DIR)/.installed-$(RAY_LAUNCHER_VERSION): | $(VENV)/.installed
 
 install: $(VENV)/.installed $(RAY_LAUNCHER_DIR)/.installed-$(RAY_LAUNCHER_VERSION) ## Create .venv with torch (CPU) and gfpas + dev tools
 
-reproduce-tables: install ## The paper's study end to end + report in docs/report/$(PRESET) (PRESET=smoke|quick|paper, NETWORKS=searched|shipped)
-	$(PY) -m gfpas.pipeline --preset $(PRESET) --networks $(NETWORKS)
+reproduce-tables: install ## The paper's study end to end + report in docs/report/$(PRESET) (PRESET=smoke|quick|paper, NETWORKS=searched|shipped, SEARCH_SEEDS=N)
+	$(PY) -m gfpas.pipeline --preset $(PRESET) --networks $(NETWORKS) \
+		$(if $(SEARCH_SEEDS),--search-seeds $(SEARCH_SEEDS))
 
 run: reproduce-tables ## Alias of reproduce-tables
 

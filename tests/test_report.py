@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -15,7 +16,7 @@ from mlflow.tracking import MlflowClient
 
 from gfpas.pipeline import stages
 from gfpas.report import figures
-from gfpas.report.runs import metric_history, resume_chain
+from gfpas.report.runs import metric_history, resume_chain, search_runs
 from gfpas.report.table import Table, fmt, latex_escape
 from gfpas.tasks import run_task
 from gfpas.tracking.tags import RESUMED_FROM_RUN as RESUMED_FROM
@@ -65,7 +66,10 @@ def test_the_smoke_pipeline_reports_every_table_and_plot(tmp_path):
         "(4) large, w. demo",
     ):
         assert case in report
-    assert "| random |" in report and "| es |" in report
+    # The comparison of search strategies: each over smoke's two seeds.
+    search = report.split("### Architecture search vs random search")[1].split("###")[0]
+    for strategy in ("es", "random", "evolution"):
+        assert f"| paper | 252241 | {strategy} | 2 |" in search, search
     # Every claim of the paper is checked against a run of this store (none left unmeasured),
     # and Table 2 carries the closed-loop driving of each BC policy in both domains.
     claims = [line for line in report.splitlines() if line.startswith("- **")]
@@ -114,6 +118,19 @@ def test_the_smoke_pipeline_reports_every_table_and_plot(tmp_path):
         "searched_large_es-adapted-T",
         "searched_large_es-adapted-S+T",
     } <= registered
+
+
+def test_the_pipeline_compares_the_search_strategies_over_the_seeds_it_is_given(capsys):
+    from gfpas.pipeline import main
+
+    (comparison,) = [args for what, args in stages(search_seeds=3) if "over 3 seeds" in what]
+    assert {"task.strategy=es,random,evolution", "seed=0,1,2", "task.export_name=null"} <= set(
+        comparison
+    )
+    with pytest.raises(SystemExit) as exit_:
+        main(["--preset", "smoke", "--search-seeds", "0"])
+    assert exit_.value.code == 2
+    assert "--search-seeds=0 is not allowed: give an integer >= 1" in capsys.readouterr().err
 
 
 def test_a_finished_stage_is_reused_not_rerun(run_cli, store):
@@ -251,11 +268,12 @@ def test_the_report_reads_a_resumed_runs_whole_history(
         "tiny",
         budget,
         "random",
+        "1",
         fmt(m["search/final_best_reward"], ".5f"),
+        fmt(whole[trainings], ".5f"),
+        str(trainings),
         fmt(m["search/final_best_r1"], ".5f"),
         fmt(m["search/final_best_params"], ",.0f"),
-        str(trainings),
-        fmt(whole[trainings], ".5f"),
         f"`{restarted.data.tags['gfpas.search.best_arch']}`",
         f"`{restarted.info.run_id[:8]}`",
     ]
@@ -274,3 +292,61 @@ def test_table_2_reads_the_train_loss_of_a_bc_run_that_resumed_a_finished_traini
     last = max(trained, key=lambda m: (m.step, m.timestamp)).value
     (row,) = table2(store, "smoke", {}).rows
     assert row[0] == "tiny" and row[2] == fmt(last) and row[-1] == f"`{resumed.info.run_id[:8]}`"
+
+
+def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monkeypatch):
+    from gfpas.report.tables import search_table
+    from gfpas.tracking import tags
+
+    experiment = store.create_experiment("search_small")
+
+    def search(strategy: str, seed: int, best: list[float]) -> None:
+        """A finished search run as task=search logs one: its best reward after each
+        training, its final figures and its trainings."""
+        run = store.create_run(
+            experiment,
+            tags={
+                tags.TASK: "search",
+                tags.PRESET: "smoke",
+                tags.SEARCH_STRATEGY: strategy,
+                tags.SEARCH_SPACE: "paper",
+            },
+        )
+        run_id = run.info.run_id
+        store.log_param(run_id, "reward.param_budget", "252241")
+        store.log_param(run_id, "seed", str(seed))
+        for step, value in enumerate(best, 1):
+            store.log_metric(run_id, "search/training_best_reward", value, step=step)
+        final = {"best_reward": best[-1], "best_r1": best[-1], "best_params": 1000 + seed,
+                 "child_trainings": len(best)}  # fmt: skip
+        for key, value in final.items():
+            store.log_metric(run_id, f"search/final_{key}", value)
+        trainings = [{"arch": f"{strategy}-{seed}", "reward": best[-1]}]
+        store.log_text(run_id, json.dumps(trainings), "search/trainings.json")
+        store.set_terminated(run_id, "FINISHED")
+
+    search("es", 0, [-5.0, -3.0, -2.0, -2.0])
+    search("es", 1, [-6.0, -4.0, -4.0, -1.0])
+    search("random", 0, [-5.0, -4.0, -4.0])
+    search("random", 1, [-3.0, -3.0, -3.0])
+    search("random", 1, [-9.0, -9.0, -9.0])  # the newest run of seed 1: it stands for it
+    (es, random) = search_table(store, "smoke").rows
+    # After N = 3 trainings (random's): es -2 and -4, random -4 and -9.
+    assert es[:7] == ["paper", "252241", "es", "2", "-1.50000 ± 0.70711", "-3.00000 ± 1.41421",
+                      "4"]  # fmt: skip
+    assert random[:7] == ["paper", "252241", "random", "2", "-6.50000 ± 3.53553",
+                          "-6.50000 ± 3.53553", "3"]  # fmt: skip
+    # The best seed's child: es seed 1 (-1).
+    assert es[7:10] == ["-1.00000", "1,001", "`es-1`"] and len(es[10].split()) == 2
+    (note,) = search_table(store, "smoke").notes[1:]
+    assert "es is ahead of random by 3.50000 on the means (ahead on 2 of 2 seeds)" in note
+
+    plotted = {}
+    monkeypatch.setattr(figures, "line_plot", lambda panels, *_: plotted.update(dict(panels)))
+    figures.search_figure(search_runs(store, "smoke"), Path("unused.png"), store)
+    lines = plotted["best reward so far"]
+    x, mean, sd = lines["es (paper, budget 252241), 2 seeds"]
+    assert (x, mean) == ([1, 2, 3, 4], [-5.5, -3.5, -3.0, -1.5])
+    assert sd == pytest.approx([0.70711, 0.70711, 1.41421, 0.70711], abs=1e-5)
+    x, mean, _ = lines["random (paper, budget 252241), 2 seeds"]
+    assert (x, mean) == ([1, 2, 3], [-7.0, -6.5, -6.5])

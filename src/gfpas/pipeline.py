@@ -6,7 +6,8 @@ stage killed half-way resumes from its checkpoints. The report is always made an
 whatever the store holds now. Prints what ran, what was reused, and the
 time each stage took.
 
-    python -m gfpas.pipeline --preset smoke [--networks searched|shipped] [override ...]
+    python -m gfpas.pipeline --preset smoke [--networks searched|shipped] [--search-seeds N]
+                             [override ...]
 
 The time of each stage is written to docs/report/<preset>/timings.md under the project root
 after every stage (the README quotes no timings of its own: this file is the measurement).
@@ -33,13 +34,23 @@ NETWORKS = {
     "shipped": {"small": "small", "large": "large"},
 }
 
+# Seeds of the search comparison (es, random search and evolution, mean ± sd over seeds): one
+# seed cannot say which strategy is ahead, since R1 itself varies with the seed of the
+# children's training. smoke's two are the fewest that give a spread. quick's one adds only
+# evolution (its es and random runs at seed 0 read the first stage's children from the cache):
+# a quick search of 20 children takes about 16 min here, so each further seed adds about 48.
+SEARCH_SEEDS = {"smoke": 2, "quick": 1, "paper": 3}
 
-def stages(networks: str = "searched") -> list[tuple[str, list[str]]]:
+
+def stages(networks: str = "searched", search_seeds: int = 1) -> list[tuple[str, list[str]]]:
     """The study's stages, each as (what it is, the arguments after `python -m gfpas`): the
     searches first, so that with `networks=searched` behavioural cloning (Table 2) and the
-    adaptation studies (Tables 3-5) use the networks they exported."""
+    adaptation studies (Tables 3-5) use the networks they exported. The comparison of search
+    strategies over `search_seeds` seeds exports nothing; at seed 0 its es and random runs
+    decode the children the first stage trained, read from the shared child cache."""
     small, large = NETWORKS[networks]["small"], NETWORKS[networks]["large"]
     models = f"bojarski,{small},{large}"
+    seeds = ",".join(str(seed) for seed in range(search_seeds))
     return [
         ("demonstrations (source train/val, target test)", ["task=collect"]),
         (
@@ -59,6 +70,17 @@ def stages(networks: str = "searched") -> list[tuple[str, list[str]]]:
         (
             "adaptation reward settings, Tables 4-5",
             ["+experiment=adapt_settings", f"model={large}", "-m"],
+        ),
+        (
+            f"small-network search strategies over {search_seeds} "
+            f"seed{'s' if search_seeds > 1 else ''} (es, random, evolution)",
+            [
+                "+experiment=search_small",
+                "task.strategy=es,random,evolution",
+                f"seed={seeds}",
+                "task.export_name=null",
+                "-m",
+            ],
         ),
         # Last of the studies: it depends on none of the others, and takes longest at quick.
         ("noise ablation, Fig. 3b", ["+experiment=noise_ablation", "-m"]),
@@ -109,12 +131,20 @@ def main(argv: list[str] | None = None) -> int:
         help="the paper's small and large networks: the searches' exports (searched) or the "
         "shipped stand-ins conf/model/small.yaml and large.yaml (shipped)",
     )
+    parser.add_argument(
+        "--search-seeds",
+        type=int,
+        help="seeds of the comparison of search strategies (default: smoke 2, quick and paper 3)",
+    )
     parser.add_argument("overrides", nargs="*", help="extra overrides for every stage")
     args = parser.parse_args(argv)
+    search_seeds = SEARCH_SEEDS[args.preset] if args.search_seeds is None else args.search_seeds
+    if search_seeds < 1:
+        parser.error(f"--search-seeds={search_seeds} is not allowed: give an integer >= 1")
     started = time.perf_counter()
     timings = Path(project_root()) / "docs" / "report" / args.preset / "timings.md"
     rows: list[tuple[str, str, float, str]] = []
-    study = stages(args.networks)
+    study = stages(args.networks, search_seeds)
     for number, (what, stage) in enumerate(study, 1):
         reuse = "false" if what in NOT_REUSED else "true"
         command = [

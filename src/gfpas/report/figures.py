@@ -10,7 +10,14 @@ from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
 from gfpas.report.plots import line_plot
-from gfpas.report.runs import finished_runs, metric_history, newest_by, tag
+from gfpas.report.runs import (
+    best_so_far,
+    by_setting_and_seed,
+    finished_runs,
+    metric_history,
+    newest_by,
+    tag,
+)
 from gfpas.tracking import tags as tag_names
 
 
@@ -89,20 +96,26 @@ def noise_ablation_figure(runs: dict, path: Path, client: MlflowClient, title: s
     )
 
 
-def _search_label(run: Run) -> str:
-    return (
-        f"{tag(run, tag_names.SEARCH_STRATEGY)} ({tag(run, tag_names.SEARCH_SPACE)}, budget "
-        f"{run.data.params.get('reward.param_budget', 'None')})"
-    )
-
-
 def search_figure(runs: list[Run], path: Path, client: MlflowClient) -> Path:
-    """One line per setting: its newest run's (runs come newest first), whose resume chain
-    holds the setting's history; an older run of it would be only part of that history."""
-    series = {
-        label: metric_history(client, run, "search/training_best_reward")
-        for label, run in newest_by(runs, _search_label).items()
-    }
+    """One line per search setting: the best reward after each child training, each seed's
+    newest run read over its resume chain; over several seeds, their mean with a band of ± the
+    sample standard deviation, up to the fewest trainings a seed used, so that every point
+    averages every seed."""
+    series = {}
+    for (space, budget, strategy), seeds in by_setting_and_seed(runs).items():
+        curves = [best_so_far(client, run) for run in seeds.values()]
+        n = min(len(curve) for curve in curves)
+        label = f"{strategy} ({space}, budget {budget})"
+        x = list(range(1, n + 1))
+        if len(curves) == 1:
+            series[label] = (x, curves[0])
+            continue
+        values = np.array([curve[:n] for curve in curves])
+        series[f"{label}, {len(curves)} seeds"] = (
+            x,
+            values.mean(axis=0).tolist(),
+            values.std(axis=0, ddof=1).tolist(),
+        )
     return line_plot(
         [("best reward so far", series)],
         "child trainings used",

@@ -95,6 +95,39 @@ def networks_note(runs: list[Run]) -> str:
     return "Networks: " + "; ".join(f"{net} = {how}" for net, how in played) + "."
 
 
+def search_setting(run: Run) -> tuple[str, str, str]:
+    """(space, parameter budget, strategy) of a search run: the runs of a setting differ in
+    their seed."""
+    return (
+        tag(run, tag_names.SEARCH_SPACE),
+        run.data.params.get("reward.param_budget", "None"),
+        tag(run, tag_names.SEARCH_STRATEGY),
+    )
+
+
+def by_setting_and_seed(runs: list[Run]) -> dict[tuple[str, str, str], dict[int, Run]]:
+    """The newest run (runs come newest first) of each seed, by search setting; settings and
+    seeds in order."""
+    settings: dict[tuple[str, str, str], dict[int, Run]] = {}
+    newest = newest_by(runs, lambda r: (search_setting(r), int(r.data.params.get("seed", "0"))))
+    for (setting, seed), run in sorted(newest.items()):
+        settings.setdefault(setting, {})[seed] = run
+    return settings
+
+
+def best_so_far(client: MlflowClient, run: Run, trainings: int | None = None) -> list[float]:
+    """A search run's best reward after each of its first `trainings` child trainings (None:
+    up to its last), from its whole resume chain's history; a training the history lacks
+    carries the best before it, and before its first the best is NaN."""
+    steps, values = metric_history(client, run, "search/training_best_reward")
+    logged = dict(zip(steps, values, strict=True))
+    best, curve = float("nan"), []
+    for n in range(1, (max(steps, default=0) if trainings is None else trainings) + 1):
+        best = logged.get(n, best)
+        curve.append(best)
+    return curve
+
+
 def search_runs(client: MlflowClient, preset: str) -> list[Run]:
     """The searches proper (and random baselines) at `preset`: not the noise ablation's."""
     return [

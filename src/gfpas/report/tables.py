@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
+import numpy as np
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
 from gfpas.report.runs import (
+    best_so_far,
+    by_setting_and_seed,
     finished_runs,
     metric_history,
     network,
@@ -117,62 +121,105 @@ def best_architecture(client: MlflowClient, run: Run) -> str:
     return max(trainings, key=lambda t: t["reward"])["arch"] if trainings else "–"
 
 
+def spread(values: list[float], spec: str = ".5f") -> str:
+    """Mean ± sample standard deviation of `values` (over seeds); the value alone for one, –
+    for none."""
+    if not values:
+        return "–"
+    if len(values) == 1:
+        return fmt(values[0], spec)
+    return f"{np.mean(values):{spec}} ± {np.std(values, ddof=1):{spec}}"
+
+
 def search_table(client: MlflowClient, preset: str) -> Table:
-    searches = search_runs(client, preset)
-    runs = newest_by(
-        searches,
-        lambda r: (
-            tag(r, tag_names.SEARCH_SPACE),
-            tag(r, tag_names.SEARCH_STRATEGY),
-            r.data.params.get("reward.param_budget", "None"),
-        ),
-    )
+    """Per search setting (space, budget, strategy): the best reward over its seeds, at the end
+    and after N trainings (N the fewest any run of the space and budget used), and its best
+    seed's child; a note per space says which strategy is ahead after N, on how many seeds."""
     table = Table(
         "Architecture search vs random search at an equal budget of child trainings",
         [
             "space",
             "budget (params)",
             "strategy",
+            "seeds",
             "best reward",
-            "its R1 (−val loss)",
-            "its params",
-            "trainings used",
             "best after N",
-            "best architecture",
-            "run",
+            "trainings used",
+            "best seed's R1 (−val loss)",
+            "its params",
+            "its architecture",
+            "runs",
         ],
         notes=[
-            "N = the smaller number of trainings either strategy of a pair used: the best "
-            "reward each had found after N distinct children."
+            "Over seeds: mean ± sample standard deviation (a seed sets the search's draws and "
+            "its children's training). N = the fewest trainings any run of the space and budget "
+            "used: the best reward each had found after N distinct children."
         ],
     )
-    groups: dict[tuple, dict[str, Run]] = {}
-    for (space, strategy, budget), run in runs.items():
-        groups.setdefault((space, budget), {})[strategy] = run
-    for (space, budget), pair in sorted(groups.items()):
-        used = {
-            s: int(r.data.metrics.get("search/final_child_trainings", 0)) for s, r in pair.items()
-        }
-        n = min(used.values())
-        for strategy, run in sorted(pair.items()):
-            m = run.data.metrics
-            steps, best = metric_history(client, run, "search/training_best_reward")
-            at_n = [value for step, value in zip(steps, best, strict=True) if step <= n]
+    spaces: dict[tuple[str, str], dict[str, dict[int, Run]]] = {}
+    for (space, budget, strategy), seeds in by_setting_and_seed(
+        search_runs(client, preset)
+    ).items():
+        spaces.setdefault((space, budget), {})[strategy] = seeds
+    for (space, budget), strategies in spaces.items():
+        runs = [run for seeds in strategies.values() for run in seeds.values()]
+        n = min(int(r.data.metrics.get("search/final_child_trainings", 0)) for r in runs)
+        after_n: dict[str, dict[int, float]] = {}
+        for strategy, seeds in strategies.items():
+            after_n[strategy] = {
+                seed: curve[-1]
+                for seed, run in seeds.items()
+                if (curve := best_so_far(client, run, n)) and not math.isnan(curve[-1])
+            }
+            finished = [r for r in seeds.values() if "search/final_best_reward" in r.data.metrics]
+            best = max(
+                finished, key=lambda r: r.data.metrics["search/final_best_reward"], default=None
+            )
+            used = sorted(
+                {int(r.data.metrics.get("search/final_child_trainings", 0)) for r in seeds.values()}
+            )
             table.rows.append(
                 [
                     space,
                     budget,
                     strategy,
-                    fmt(m.get("search/final_best_reward"), ".5f"),
-                    fmt(m.get("search/final_best_r1"), ".5f"),
-                    fmt(m.get("search/final_best_params"), ",.0f"),
-                    str(used[strategy]),
-                    fmt(at_n[-1] if at_n else None, ".5f"),
-                    f"`{best_architecture(client, run)}`",
-                    _short(run),
+                    str(len(seeds)),
+                    spread([r.data.metrics["search/final_best_reward"] for r in finished]),
+                    spread(list(after_n[strategy].values())),
+                    str(used[0]) if len(used) == 1 else f"{used[0]}–{used[-1]}",
+                    fmt(best and best.data.metrics.get("search/final_best_r1"), ".5f"),
+                    fmt(best and best.data.metrics.get("search/final_best_params"), ",.0f"),
+                    f"`{best_architecture(client, best)}`" if best else "–",
+                    " ".join(_short(r) for r in seeds.values()),
                 ]
             )
+        if (note := _es_against_others(space, budget, n, after_n)) is not None:
+            table.notes.append(note)
     return table
+
+
+def _es_against_others(
+    space: str, budget: str, n: int, after_n: dict[str, dict[int, float]]
+) -> str | None:
+    """Whether the ES is ahead of each other strategy after N trainings, on the means over
+    seeds and seed by seed where both ran a seed; None where there is nothing to compare."""
+    es = after_n.get("es", {})
+    parts = []
+    for strategy, other in sorted(after_n.items()):
+        if strategy == "es" or not other or not es:
+            continue
+        shared = sorted(es.keys() & other.keys())
+        ahead = sum(es[seed] > other[seed] for seed in shared)
+        gap = np.mean(list(es.values())) - np.mean(list(other.values()))
+        parts.append(
+            f"{'ahead of' if gap > 0 else 'behind'} {strategy} by {abs(gap):.5f} on the means "
+            f"(ahead on {ahead} of {len(shared)} seeds)"
+        )
+    if not parts:
+        return None
+    return (
+        f"Space {space}, budget {budget}, after N = {n} trainings: es is " + "; ".join(parts) + "."
+    )
 
 
 def four_case_runs(client: MlflowClient, preset: str) -> dict:
