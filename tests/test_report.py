@@ -250,9 +250,9 @@ def test_the_report_reads_a_resumed_runs_whole_history(
     monkeypatch.setattr(figures, "line_plot", recording_plot)
     report = Path(run_task(make_cfg("task=report", "preset=smoke"))["report"]).read_text()
     budget = restarted.data.params["reward.param_budget"]
-    series = plotted["search_vs_random.png"]["best reward so far"]
+    series = plotted["search_vs_random.png"][f"best reward so far (tiny, budget {budget})"]
     assert {label: (list(x), list(y)) for label, (x, y) in series.items()} == {
-        f"random (tiny, budget {budget})": (sorted(whole), [whole[s] for s in sorted(whole)])
+        "random": (sorted(whole), [whole[s] for s in sorted(whole)])
     }
     # The table's row: the newest run's final figures, and "best after N" from the history
     # its chain holds (N = its trainings, the only strategy of its pair here).
@@ -344,9 +344,9 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
     plotted = {}
     monkeypatch.setattr(figures, "line_plot", lambda panels, *_: plotted.update(dict(panels)))
     figures.search_figure(search_runs(store, "smoke"), Path("unused.png"), store)
-    lines = plotted["best reward so far"]
-    x, mean, sd = lines["es (paper, budget 252241), 2 seeds"]
+    lines = plotted["best reward so far (paper, budget 252241)"]
+    x, mean, sd = lines["es, mean ± sd of 2 seeds"]
     assert (x, mean) == ([1, 2, 3, 4], [-5.5, -3.5, -3.0, -1.5])
     assert sd == pytest.approx([0.70711, 0.70711, 1.41421, 0.70711], abs=1e-5)
-    x, mean, _ = lines["random (paper, budget 252241), 2 seeds"]
+    x, mean, _ = lines["random, mean ± sd of 2 seeds"]
     assert (x, mean) == ([1, 2, 3], [-7.0, -6.5, -6.5])

@@ -97,28 +97,29 @@ def noise_ablation_figure(runs: dict, path: Path, client: MlflowClient, title: s
 
 
 def search_figure(runs: list[Run], path: Path, client: MlflowClient) -> Path:
-    """One line per search setting: the best reward after each child training, each seed's
-    newest run read over its resume chain; over several seeds, their mean with a band of ± the
-    sample standard deviation, up to the fewest trainings a seed used, so that every point
-    averages every seed."""
-    series = {}
+    """A panel per space and budget (their rewards are on different scales), a line per
+    strategy: the best reward after each child training, each seed's newest run read over its
+    resume chain; over several seeds, their mean with a band of ± the sample standard
+    deviation, up to the fewest trainings a seed used, so that every point averages every
+    seed."""
+    panels: dict[str, dict] = {}
     for (space, budget, strategy), seeds in by_setting_and_seed(runs).items():
+        series = panels.setdefault(f"best reward so far ({space}, budget {budget})", {})
         curves = [best_so_far(client, run) for run in seeds.values()]
         n = min(len(curve) for curve in curves)
-        label = f"{strategy} ({space}, budget {budget})"
         x = list(range(1, n + 1))
         if len(curves) == 1:
-            series[label] = (x, curves[0])
+            series[strategy] = (x, curves[0])
             continue
         values = np.array([curve[:n] for curve in curves])
-        series[f"{label}, {len(curves)} seeds"] = (
+        series[f"{strategy}, mean ± sd of {len(curves)} seeds"] = (
             x,
             values.mean(axis=0).tolist(),
             values.std(axis=0, ddof=1).tolist(),
         )
     return line_plot(
-        [("best reward so far", series)],
+        list(panels.items()) or [("best reward so far", {})],
         "child trainings used",
         path,
-        "Architecture search vs random search",
+        "Search strategies at an equal budget of child trainings",
     )

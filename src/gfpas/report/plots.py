@@ -22,7 +22,8 @@ def line_plot(
     path: Path,
     title: str = "",
 ) -> Path:
-    """One panel per (y label, {line label: (x, y)}), side by side, written to `path`."""
+    """One panel per (y label, {line label: (x, y) or (x, y, sd)}), side by side, written to
+    `path`."""
     figure, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 4), squeeze=False)
     for axis, (ylabel, series) in zip(axes[0], panels, strict=True):
         for label, (x, y, *sd) in series.items():
