@@ -38,7 +38,8 @@ NETWORKS = {
 # seed cannot say which strategy is ahead, since R1 itself varies with the seed of the
 # children's training. smoke's two are the fewest that give a spread. quick's one adds only
 # evolution (its es and random runs at seed 0 read the first stage's children from the cache):
-# a quick search of 20 children takes about 16 min here, so each further seed adds about 48.
+# at quick, seed 0's es and random searches took 34 and 10.5 min on a 2-core machine, so each
+# further seed adds about an hour there.
 SEARCH_SEEDS = {"smoke": 2, "quick": 1, "paper": 3}
 
 
