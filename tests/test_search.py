@@ -879,3 +879,17 @@ def test_where_nothing_fits_the_budget_fit_still_keeps_the_map_from_collapsing()
     chosen = dict(filter_height=1, filter_width=7, stride_height=3, stride_width=1, filters=16)
     offered = fit.at(placed, 4).options("conv", chosen, "max_pool", [1, 2, 3])
     assert offered.tolist() == [True, False, False]
+
+
+def test_an_evolution_whose_first_population_takes_the_budget_says_it_is_random_search(
+    make_cfg, tmp_path, caplog
+):
+    # preset=quick's 20 child trainings against evolution's population of 20.
+    at_budget = surrogate_search(make_cfg, tmp_path / "20", "evolution", 0, 20)
+    assert "so this evolution is random search" in caplog.text
+    assert (
+        at_budget.to_json() == surrogate_search(make_cfg, tmp_path / "r", "random", 0, 20).to_json()
+    )
+    caplog.clear()
+    surrogate_search(make_cfg, tmp_path / "21", "evolution", 0, 21)
+    assert "random search" not in caplog.text

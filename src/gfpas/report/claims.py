@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from mlflow.tracking import MlflowClient
 
-from gfpas.report.runs import tag
+from gfpas.report.runs import origin, tag
 from gfpas.report.table import fmt
 from gfpas.report.tables import (
     SETTINGS,
@@ -27,7 +27,10 @@ BC_MIN_EPISODES = 50
 ADAPT_GAIN_POINTS = 10.0
 DEMO_CRASH_RATIO = 1 / 3
 SCENE_BRAKE = 0.5
-LOWER_LOSS = "the searched networks have lower test (target) loss than Bojarski's"
+LOWER_LOSS = (
+    "the small and large networks (the paper's: the searched ones) have lower test (target) loss "
+    "than Bojarski's"
+)
 LAPLACE = (
     "Laplace noise reaches slightly higher reward than Gaussian (the paper also says it is less "
     "noisy; one run per setting cannot test that)"
@@ -77,12 +80,14 @@ def bc_drives(client: MlflowClient, preset: str) -> Claim:
 
 
 def searched_nets_lower_loss(client: MlflowClient, preset: str) -> Claim:
-    test = {m: r.data.metrics.get("bc/test_total_mse") for m, r in bc_runs(client, preset).items()}
+    runs = bc_runs(client, preset)
+    test = {m: r.data.metrics.get("bc/test_total_mse") for m, r in runs.items()}
     if test.get("bojarski") is None or not any(test.get(m) for m in ("small", "large")):
         return Claim("Table 2", LOWER_LOSS, "not measured", "the BC runs are missing.")
     others = {m: v for m, v in test.items() if m in ("small", "large") and v is not None}
     ok = all(v < test["bojarski"] for v in others.values())
-    figures = ", ".join(f"{m} {v:.4f}" for m, v in sorted(others.items()))
+    # Which config each network was: the searches' exports, or the shipped stand-ins.
+    figures = ", ".join(f"{m} {v:.4f} ({origin(runs[m])})" for m, v in sorted(others.items()))
     return Claim(
         "Table 2",
         LOWER_LOSS,

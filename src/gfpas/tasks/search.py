@@ -165,12 +165,21 @@ def run_strategy(
             lookahead,
             fit,
         )
+    evolution = OmegaConf.to_object(task.evolution)
+    if evolution.population >= task.child_trainings:
+        # Its first population is random draws: it would never mutate (preset=quick's 20).
+        log.warning(
+            "task.evolution.population=%d is not below task.child_trainings=%d: the first "
+            "population's random draws use the whole budget, so this evolution is random search",
+            evolution.population,
+            task.child_trainings,
+        )
     return evolution_search(
         space,
         evaluator,
         draws,
         max_depth,
-        OmegaConf.to_object(task.evolution),
+        evolution,
         cfg.seed,
         state_dir,
         cfg.progress_every_s,
