@@ -37,9 +37,9 @@ NETWORKS = {
 # Seeds of the search comparison (es, random search and evolution, mean ± sd over seeds): one
 # seed cannot say which strategy is ahead, since R1 itself varies with the seed of the
 # children's training. smoke's two are the fewest that give a spread. quick's one adds only
-# evolution (its es and random runs at seed 0 read the first stage's children from the cache):
-# at quick, seed 0's es and random searches took 34 and 10.5 min on a 2-core machine, so each
-# further seed adds about an hour there.
+# evolution (its es and random runs at seed 0 read the first stage's children from the cache),
+# since each further seed of quick searches costs about an hour of a 2-core machine
+# (docs/search.md).
 SEARCH_SEEDS = {"smoke": 2, "quick": 1, "paper": 3}
 
 
@@ -135,7 +135,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--search-seeds",
         type=int,
-        help="seeds of the comparison of search strategies (default: smoke 2, quick and paper 3)",
+        help="seeds of the comparison of search strategies (default: "
+        + ", ".join(f"{preset} {seeds}" for preset, seeds in SEARCH_SEEDS.items())
+        + ")",
     )
     parser.add_argument("overrides", nargs="*", help="extra overrides for every stage")
     args = parser.parse_args(argv)
