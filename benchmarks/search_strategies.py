@@ -40,6 +40,9 @@ from gfpas.search.surrogate import SurrogateEvaluator
 from gfpas.search.tally import Tally
 from gfpas.tasks.search import decoding_fit, run_strategy
 
+# Evolution's population here: preset=paper's 20, a tenth of the 200 evaluations (the default,
+# preset=quick's 10, is half of quick's 20 child trainings).
+EVOLUTION_POPULATION = "task.evolution.population=20"
 # Name → overrides of `+experiment=search_small`; es-explore: the ES starting from the best
 # of 20 drawn controllers, restarting from new screens and jumping to a member that found a new
 # best child (gfpas.search.loop.Exploration); es-sample: the ES with sampled decoding; *-all:
@@ -50,10 +53,14 @@ STRATEGIES = {
     "es-explore": ["task.strategy=es", "task.screen=20", "task.restarts=true", "task.elitist=true"],
     "es-sample": ["task.strategy=es", "task.controller.decoding=sample"],
     "random": ["task.strategy=random"],
-    "evolution": ["task.strategy=evolution"],
+    "evolution": ["task.strategy=evolution", EVOLUTION_POPULATION],
     "es-all": ["task.strategy=es", "task.trainable_only=false"],
     "random-all": ["task.strategy=random", "task.trainable_only=false"],
-    "evolution-all": ["task.strategy=evolution", "task.trainable_only=false"],
+    "evolution-all": [
+        "task.strategy=evolution",
+        EVOLUTION_POPULATION,
+        "task.trainable_only=false",
+    ],
 }
 CHECKPOINTS = (25, 50, 100, 200)
 SURROGATE_SEED_OFFSET = 1000

@@ -884,12 +884,17 @@ def test_where_nothing_fits_the_budget_fit_still_keeps_the_map_from_collapsing()
 def test_an_evolution_whose_first_population_takes_the_budget_says_it_is_random_search(
     make_cfg, tmp_path, caplog
 ):
-    # preset=quick's 20 child trainings against evolution's population of 20.
-    at_budget = surrogate_search(make_cfg, tmp_path / "20", "evolution", 0, 20)
+    # 20 child trainings against a population of 20 (preset=quick's until it was set to 10).
+    population = "task.evolution.population=20"
+    at_budget = surrogate_search(make_cfg, tmp_path / "20", "evolution", 0, 20, None, population)
     assert "so this evolution is random search" in caplog.text
     assert (
         at_budget.to_json() == surrogate_search(make_cfg, tmp_path / "r", "random", 0, 20).to_json()
     )
     caplog.clear()
-    surrogate_search(make_cfg, tmp_path / "21", "evolution", 0, 21)
+    surrogate_search(make_cfg, tmp_path / "21", "evolution", 0, 21, None, population)
     assert "random search" not in caplog.text
+    # preset=quick's own population mutates within its budget.
+    quick = surrogate_search(make_cfg, tmp_path / "q", "evolution", 0, 20)
+    assert "random search" not in caplog.text
+    assert quick.to_json() != at_budget.to_json()

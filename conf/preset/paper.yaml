@@ -18,6 +18,7 @@ bc_dagger_rounds: 2
 bc_dagger_episodes: 100
 search_child_trainings: 1000
 search_ablation_child_trainings: 1000
+search_evolution_population: 20
 search_iterations: 2000
 search_child_epochs: 20
 # At the paper's scale the children train on the whole train / val splits.

@@ -18,6 +18,7 @@ bc_dagger_rounds: 0
 bc_dagger_episodes: 16
 search_child_trainings: 20
 search_ablation_child_trainings: 8
+search_evolution_population: 10
 search_iterations: 40
 search_child_epochs: 4
 search_child_train_frames: 800

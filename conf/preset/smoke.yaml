@@ -18,6 +18,7 @@ bc_dagger_rounds: 0
 bc_dagger_episodes: 1
 search_child_trainings: 3
 search_ablation_child_trainings: 2
+search_evolution_population: 2
 search_iterations: 6
 search_child_epochs: 1
 search_child_train_frames: 64

@@ -21,7 +21,7 @@ locality:
   target: 0.5
   factor: 1.2
 evolution:
-  population: 20
+  population: ${preset.search_evolution_population}
   sample: 5
 child:
   epochs: ${preset.search_child_epochs}

@@ -103,6 +103,9 @@ class PresetConfig:
     evaluate_episodes: int = MISSING
     search_child_trainings: int = MISSING
     search_ablation_child_trainings: int = MISSING
+    # Aging evolution's population (its first this many children are random draws): below
+    # search_child_trainings, or evolution is random search.
+    search_evolution_population: int = MISSING
     search_iterations: int = MISSING
     search_child_epochs: int = MISSING
     # Frames of the train / val splits a search child sees; null for all of them.
