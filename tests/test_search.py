@@ -24,9 +24,9 @@ from gfpas.models.builder import INPUT_SHAPE, ArchitectureError, parameter_count
 from gfpas.models.data import DemoDataModule, channel_statistics
 from gfpas.models.space import ConvSpace, FcSpace, SearchSpace
 from gfpas.search import grammar
-from gfpas.search.children import ChildTrainer, ChildTrainingConfig
+from gfpas.search.children import ChildRecord, ChildTrainer, ChildTrainingConfig
 from gfpas.search.controller import Controller, ControllerConfig, Decoding, lstm_step
-from gfpas.search.evaluate import ChildEvaluator
+from gfpas.search.evaluate import ChildEvaluator, Evaluation
 from gfpas.search.fit import Fit
 from gfpas.search.loop import ChildUsed, Growth, SearchIteration, _grow, mutate
 from gfpas.search.reward import RewardConfig, reward
@@ -162,6 +162,57 @@ def test_a_cache_hit_skips_training_across_restarts(demos, tmp_path, monkeypatch
         demos, restarted.channel_stats, ChildTrainingConfig(epochs=3), tmp_path / "cache", seed=0
     )
     assert other.cached(SMALL_CHILD) is None
+
+
+def test_a_childs_epochs_grow_with_its_depth_and_its_cache_key_names_them(demos, tmp_path):
+    stats = channel_statistics(DemoDataModule(demos).splits["train"])
+    growing = ChildTrainingConfig(epochs=1, epochs_per_layer=1, train_frames=32, val_frames=16)
+    trainer = ChildTrainer(demos, stats, growing, tmp_path / "cache", seed=0)
+    deeper = ArchSpec(conv=SMALL_CHILD.conv, fc=[FcLayer(8, 1.0), FcLayer(4, 1.0)])
+    assert len(trainer.train(SMALL_CHILD)[0].val_total) == 2  # two layers
+    assert len(trainer.train(deeper)[0].val_total) == 3
+    # The key is the training a child gets: the two-layer child trains 2 epochs under both
+    # rules, so it is one cache entry; the three-layer child is not.
+    fixed = ChildTrainer(
+        demos, stats, ChildTrainingConfig(epochs=2, train_frames=32, val_frames=16), tmp_path, 0
+    )
+    assert fixed.key(SMALL_CHILD) == trainer.key(SMALL_CHILD)
+    assert fixed.key(deeper) != trainer.key(deeper)
+    with pytest.raises(ValueError, match=r"task\.child\.epochs_per_layer=-1 is not allowed"):
+        ChildTrainingConfig(epochs_per_layer=-1)
+
+
+@pytest.mark.parametrize(
+    ("train", "val", "overfits"),
+    [
+        ([0.09, 0.05], [0.08, 0.06], False),  # both fell
+        ([0.09, 0.05], [0.06, 0.07], True),  # training fell, validation rose
+        ([0.09, 0.07, 0.05], [0.06, 0.04, 0.06], True),  # back where it began
+        ([0.05, 0.06], [0.06, 0.07], False),  # training did not fall either
+        ([0.05], [0.06], False),  # one epoch: nothing to compare
+    ],
+)
+def test_the_overfitting_check_compares_the_first_and_last_epochs(train, val, overfits):
+    record = ChildRecord("k", "arch", 10, -min(val), val, train, 1.0)
+    assert record.overfits is overfits
+
+
+def test_growth_stops_at_a_depth_whose_best_child_overfits():
+    growth = Growth(start_depth=1, max_depth=6, window=1, tolerance=0.0)
+    extra = {"depth": 2, "history": [-0.04], "depth_best": [-0.05], "growing": True}
+    tally = Tally()
+    for arch, value, overfits in (("a", -0.05, False), ("b", -0.04, True)):
+        evaluation = Evaluation(arch, "trained", value, value, 10, False, arch, overfits)
+        tally.record(ArchSpec(), evaluation, 0)
+    # Depth 2 beat depth 1, so only the check stops the growth.
+    _grow(extra, tally, growth, iteration=3)
+    assert extra["growing"] is False and extra["depth"] == 2
+    assert "its best child overfits" in tally.decisions[-1]
+    # Without the check's verdict the same depth grows.
+    extra = {"depth": 2, "history": [-0.04], "depth_best": [-0.05], "growing": True}
+    tally.trainings[-1]["overfits"] = False
+    _grow(extra, tally, growth, iteration=3)
+    assert extra["growing"] is True and extra["depth"] == 3
 
 
 def test_penalised_children_are_recorded_not_trained(demos, tmp_path, monkeypatch):

@@ -21,6 +21,9 @@ search_ablation_child_trainings: 1000
 search_evolution_population: 20
 search_iterations: 2000
 search_child_epochs: 20
+# "Starting from 20 epochs (depending on which layer we are at)": 5 more per layer is our
+# reading; the paper gives no number.
+search_child_epochs_per_layer: 5
 # At the paper's scale the children train on the whole train / val splits.
 search_child_train_frames: null
 search_child_val_frames: null

@@ -21,6 +21,8 @@ search_ablation_child_trainings: 8
 search_evolution_population: 10
 search_iterations: 40
 search_child_epochs: 4
+# Every child 4 epochs: quick's deep children already take minutes each (docs/search.md).
+search_child_epochs_per_layer: 0
 search_child_train_frames: 800
 search_child_val_frames: 400
 adapt_iterations: 15

@@ -21,6 +21,7 @@ search_ablation_child_trainings: 2
 search_evolution_population: 2
 search_iterations: 6
 search_child_epochs: 1
+search_child_epochs_per_layer: 0
 search_child_train_frames: 64
 search_child_val_frames: 32
 adapt_iterations: 2

@@ -25,6 +25,7 @@ evolution:
   sample: 5
 child:
   epochs: ${preset.search_child_epochs}
+  epochs_per_layer: ${preset.search_child_epochs_per_layer}
   train_frames: ${preset.search_child_train_frames}
   val_frames: ${preset.search_child_val_frames}
   batch_size: 64

@@ -108,6 +108,8 @@ class PresetConfig:
     search_evolution_population: int = MISSING
     search_iterations: int = MISSING
     search_child_epochs: int = MISSING
+    # Epochs a search child trains beyond search_child_epochs per layer after its first.
+    search_child_epochs_per_layer: int = MISSING
     # Frames of the train / val splits a search child sees; null for all of them.
     search_child_train_frames: int | None = MISSING
     search_child_val_frames: int | None = MISSING

@@ -44,6 +44,17 @@ class ChildRecord:
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
 
+    @property
+    def overfits(self) -> bool:
+        """The paper's check (Sec. 4.1: "we track the loss reduction of both validation and
+        training sets between the first and the last epoch to avoid overfitting"): the
+        training loss fell from the first epoch to the last while the validation loss did
+        not."""
+        train, val = self.train_total, self.val_total
+        if min(len(train), len(val)) < 2:
+            return False
+        return train[-1] < train[0] and val[-1] >= val[0]
+
 
 class ChildTrainer:
     """Trains children on one dataset with one training config; answers from the cache first."""
@@ -74,12 +85,20 @@ class ChildTrainer:
             limits={"train": cfg.train_frames, "val": cfg.val_frames},
         )
 
+    def epochs(self, spec: ArchSpec) -> int:
+        return self.cfg.epochs_for(len(spec.conv) + len(spec.fc))
+
     def key(self, spec: ArchSpec) -> str:
+        # The training this child gets: its own epochs, not the rule (with epochs_per_layer 0,
+        # the keys of the children trained before the rule existed).
+        training = asdict(self.cfg)
+        del training["epochs_per_layer"]
+        training["epochs"] = self.epochs(spec)
         return digest(
             {
                 "arch": spec.canonical(),
                 "dataset": self.data_root.name,
-                "training": asdict(self.cfg),
+                "training": training,
                 "seed": self.seed,
             }
         )
@@ -106,7 +125,7 @@ class ChildTrainer:
         model = BehaviouralCloning(spec.to_dict(), mean, std, lr=self.cfg.lr)
         history = LossHistory()
         trainer = L.Trainer(
-            max_epochs=self.cfg.epochs,
+            max_epochs=self.epochs(spec),
             accelerator=self.accelerator,
             devices=1,
             logger=False,
@@ -128,11 +147,15 @@ class ChildTrainer:
         )
         self.store(record)
         log.info(
-            "child %s (%s parameters): R1 %.4f in %.1f s",
+            "child %s (%s parameters, %d epochs): R1 %.4f in %.1f s%s",
             record.arch,
             f"{params:,}",
+            len(record.val_total),
             record.r1,
             record.seconds,
+            "; it overfits (training loss fell, validation loss did not)"
+            if record.overfits
+            else "",
         )
         return record, False
 

@@ -80,7 +80,11 @@ class EvolutionConfig:
 
 @dataclass
 class ChildTrainingConfig:
+    """`epochs` for a child of one layer, `epochs_per_layer` more for each further layer (the
+    paper: "starting from 20 epochs, depending on which layer we are at")."""
+
     epochs: int = 5
+    epochs_per_layer: int = 0
     # Frames of the train / val splits a child sees (evenly spaced); null for all.
     train_frames: int | None = 1000
     val_frames: int | None = 400
@@ -92,5 +96,14 @@ class ChildTrainingConfig:
             value = getattr(self, key)
             if value is not None and value < 1:
                 raise ValueError(f"task.child.{key}={value!r} is not allowed: must be >= 1")
+        if self.epochs_per_layer < 0:
+            raise ValueError(
+                f"task.child.epochs_per_layer={self.epochs_per_layer!r} is not allowed: "
+                "must be >= 0"
+            )
         if self.lr <= 0:
             raise ValueError(f"task.child.lr={self.lr!r} is not allowed: must be > 0")
+
+    def epochs_for(self, layers: int) -> int:
+        """Epochs of a child of `layers` hidden layers (conv and fc)."""
+        return self.epochs + self.epochs_per_layer * max(layers - 1, 0)

@@ -30,6 +30,9 @@ class Evaluation:
     cache_hit: bool
     # The child's cache key; None for children that were not trained.
     key: str | None
+    # The trained child's training loss fell from its first epoch to its last, its validation
+    # loss did not (gfpas.search.children.ChildRecord.overfits).
+    overfits: bool = False
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -49,8 +52,8 @@ class Evaluator(Protocol):
         ...
 
 
-# A child's R1 → (R1, its key, whether it was known before: a cache hit).
-R1Source = Callable[[ArchSpec], tuple[float, str, bool]]
+# A child's R1 → (R1, its key, whether it was known before: a cache hit, whether it overfits).
+R1Source = Callable[[ArchSpec], tuple[float, str, bool, bool]]
 
 
 def penalty(spec: ArchSpec, cfg: RewardConfig) -> Evaluation | None:
@@ -73,9 +76,10 @@ def score(spec: ArchSpec, cfg: RewardConfig, r1_of: R1Source) -> Evaluation:
     penalised = penalty(spec, cfg)
     if penalised is not None:
         return penalised
-    r1, key, hit = r1_of(spec)
+    r1, key, hit, overfits = r1_of(spec)
     r2 = parameter_count(spec)
-    return Evaluation(spec.canonical(), "trained", rewards.reward(cfg, r1, r2), r1, r2, hit, key)
+    reward = rewards.reward(cfg, r1, r2)
+    return Evaluation(spec.canonical(), "trained", reward, r1, r2, hit, key, overfits)
 
 
 class ChildTraining:
@@ -128,12 +132,12 @@ class ChildEvaluator:
             self.trainer.store(ChildRecord(**record))
             self.fresh.add(record["key"])
 
-    def _train(self, spec: ArchSpec) -> tuple[float, str, bool]:
+    def _train(self, spec: ArchSpec) -> tuple[float, str, bool, bool]:
         record, hit = self.trainer.train(spec)
         if record.key in self.fresh:
             self.fresh.discard(record.key)
             hit = False
-        return record.r1, record.key, hit
+        return record.r1, record.key, hit, record.overfits
 
     def __call__(self, spec: ArchSpec) -> Evaluation:
         return score(spec, self.cfg, self._train)

@@ -418,7 +418,20 @@ def _grow(extra: dict, tally: Tally, growth: Growth, iteration: int) -> None:
     # `patience` lack the count: none).
     stale = 0 if improved else extra.get("stale_depths", 0) + 1
     extra["stale_depths"] = stale
-    if stale >= growth.patience:
+    # The paper's overfitting check ends the growth: a deeper child would fit the training
+    # frames better still. The depth's best child is found by its reward among the run's
+    # trainings (each child's reward is its own evaluation's, so equal rewards are that child).
+    overfits = any(
+        t["status"] == "trained" and t["reward"] == best_here and t.get("overfits")
+        for t in tally.trainings
+    )
+    if overfits:
+        extra.update(growing=False, depth=best_depth, history=[])
+        tally.decide(
+            f"{message}; its best child overfits (its training loss fell from the first epoch "
+            f"to the last, its validation loss did not): {rest}"
+        )
+    elif stale >= growth.patience:
         extra.update(growing=False, depth=best_depth, history=[])
         tally.decide(
             f"{message}; no better than the shallower best {best_before:.5f}"

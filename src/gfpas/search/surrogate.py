@@ -92,11 +92,12 @@ class SurrogateEvaluator:
         z = (additive + self.joint(x.ravel())) / math.sqrt(2.0)
         return BASE_LOSS * math.exp(LOG_SPREAD * z)
 
-    def _r1(self, spec: ArchSpec) -> tuple[float, str, bool]:
+    def _r1(self, spec: ArchSpec) -> tuple[float, str, bool, bool]:
         key = spec.digest()
         hit = key in self.seen
         self.seen.add(key)
-        return -self.loss(spec), key, hit
+        # The surrogate has no training, so no overfitting.
+        return -self.loss(spec), key, hit, False
 
     def budget_key(self, spec: ArchSpec) -> str | None:
         return None if penalty(spec, self.cfg) is not None else spec.digest()
