@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+from itertools import accumulate
 from pathlib import Path
 
 import cv2
@@ -272,6 +273,8 @@ def test_the_report_reads_a_resumed_runs_whole_history(
         fmt(m["search/final_best_reward"], ".5f"),
         fmt(whole[trainings], ".5f"),
         str(trainings),
+        # Smoke trains every child 1 epoch.
+        str(trainings),
         fmt(m["search/final_best_r1"], ".5f"),
         fmt(m["search/final_best_params"], ",.0f"),
         f"`{restarted.data.tags['gfpas.search.best_arch']}`",
@@ -300,9 +303,10 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
 
     experiment = store.create_experiment("search_small")
 
-    def search(strategy: str, seed: int, best: list[float]) -> None:
-        """A finished search run as task=search logs one: its best reward after each
-        training, its final figures and its trainings."""
+    def search(strategy: str, seed: int, best: list[float], epochs: list[int]) -> None:
+        """A finished search run as task=search logs one: its best reward and its children's
+        epochs so far after each training (`epochs`: each child's), its final figures and its
+        trainings."""
         run = store.create_run(
             experiment,
             tags={
@@ -315,31 +319,43 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
         run_id = run.info.run_id
         store.log_param(run_id, "reward.param_budget", "252241")
         store.log_param(run_id, "seed", str(seed))
-        for step, value in enumerate(best, 1):
+        for step, (value, spent) in enumerate(zip(best, accumulate(epochs), strict=True), 1):
             store.log_metric(run_id, "search/training_best_reward", value, step=step)
+            store.log_metric(run_id, "search/training_child_epochs", spent, step=step)
         final = {"best_reward": best[-1], "best_r1": best[-1], "best_params": 1000 + seed,
-                 "child_trainings": len(best)}  # fmt: skip
+                 "child_trainings": len(best), "child_epochs": sum(epochs)}  # fmt: skip
         for key, value in final.items():
             store.log_metric(run_id, f"search/final_{key}", value)
         trainings = [{"arch": f"{strategy}-{seed}", "reward": best[-1]}]
         store.log_text(run_id, json.dumps(trainings), "search/trainings.json")
         store.set_terminated(run_id, "FINISHED")
 
-    search("es", 0, [-5.0, -3.0, -2.0, -2.0])
-    search("es", 1, [-6.0, -4.0, -4.0, -1.0])
-    search("random", 0, [-5.0, -4.0, -4.0])
-    search("random", 1, [-3.0, -3.0, -3.0])
-    search("random", 1, [-9.0, -9.0, -9.0])  # the newest run of seed 1: it stands for it
+    # The ES's deeper children train more epochs.
+    search("es", 0, [-5.0, -3.0, -2.0, -2.0], [2, 2, 4, 4])
+    search("es", 1, [-6.0, -4.0, -4.0, -1.0], [2, 4, 4, 4])
+    search("random", 0, [-5.0, -4.0, -4.0], [2, 2, 2])
+    search("random", 1, [-3.0, -3.0, -3.0], [2, 2, 2])
+    # The newest run of seed 1: it stands for it.
+    search("random", 1, [-9.0, -9.0, -9.0], [3, 3, 3])
     (es, random) = search_table(store, "smoke").rows
     # After N = 3 trainings (random's): es -2 and -4, random -4 and -9.
-    assert es[:7] == ["paper", "252241", "es", "2", "-1.50000 ± 0.70711", "-3.00000 ± 1.41421",
-                      "4"]  # fmt: skip
-    assert random[:7] == ["paper", "252241", "random", "2", "-6.50000 ± 3.53553",
-                          "-6.50000 ± 3.53553", "3"]  # fmt: skip
+    assert es[:8] == ["paper", "252241", "es", "2", "-1.50000 ± 0.70711", "-3.00000 ± 1.41421",
+                      "4", "13 ± 1"]  # fmt: skip
+    assert random[:8] == ["paper", "252241", "random", "2", "-6.50000 ± 3.53553",
+                          "-6.50000 ± 3.53553", "3", "8 ± 2"]  # fmt: skip
     # The best seed's child: es seed 1 (-1).
-    assert es[7:10] == ["-1.00000", "1,001", "`es-1`"] and len(es[10].split()) == 2
-    (note,) = search_table(store, "smoke").notes[1:]
-    assert "es is ahead of random by 3.50000 on the means (ahead on 2 of 2 seeds)" in note
+    assert es[8:11] == ["-1.00000", "1,001", "`es-1`"] and len(es[11].split()) == 2
+    (after_n, within_epochs) = search_table(store, "smoke").notes[1:]
+    assert (
+        "after N = 3 trainings: es is ahead of random by 3.50000 on the means (ahead on 2 of 2 "
+        "seeds)" in after_n
+    )
+    # Within E = 6 child-epochs (random seed 0's): es -3 (2 children) and -4 (2), random -4
+    # (3) and -9 (2).
+    assert (
+        "within E = 6 child-epochs (the fewest any run used): es is ahead of random by 3.00000 "
+        "on the means (ahead on 2 of 2 seeds)" in within_epochs
+    )
 
     plotted = {}
     monkeypatch.setattr(figures, "line_plot", lambda panels, *_: plotted.update(dict(panels)))

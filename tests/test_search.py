@@ -563,6 +563,35 @@ def test_the_loops_hand_every_iteration_and_child_to_their_observer(make_cfg, tm
     assert all((r.es is not None) == strategy.startswith("es") for r in steps)
 
 
+class Epochs(SurrogateEvaluator):
+    """The surrogate, its children "trained" one epoch per layer plus one (as
+    task.child.epochs=2 epochs_per_layer=1 would)."""
+
+    def _r1(self, spec):
+        return super()._r1(spec)._replace(epochs=1 + len(spec.conv) + len(spec.fc))
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+def test_every_strategy_counts_each_childs_epochs_once(make_cfg, tmp_path, strategy):
+    cfg = make_cfg(
+        "+experiment=search_small",
+        *STRATEGIES[strategy],
+        "task.child_trainings=37",
+        "task.max_iterations=1000",
+    )
+    space = OmegaConf.to_object(cfg.search_space)
+    evaluator = Epochs(space, OmegaConf.to_object(cfg.reward), 0)
+    records = []
+    tally = run_strategy(cfg, evaluator, tmp_path, observe=records.append)
+    each = [1 + _depth(t["arch"]) for t in tally.trainings]
+    assert [t["epochs"] for t in tally.trainings] == each
+    assert tally.child_epochs == sum(each)
+    # The ES meets children again (its centre's child each iteration): they add nothing.
+    assert tally.cache_hits > 0 or not strategy.startswith("es")
+    used = [r.child_epochs for r in records if isinstance(r, ChildUsed)]
+    assert used == list(itertools.accumulate(each))
+
+
 class Prefetching(SurrogateEvaluator):
     """The surrogate, recording each prefetch and each new trainable child it was asked for
     without a prefetch first."""

@@ -128,6 +128,17 @@ def best_so_far(client: MlflowClient, run: Run, trainings: int | None = None) ->
     return curve
 
 
+def best_within_child_epochs(client: MlflowClient, run: Run, epochs: int) -> float:
+    """A search run's best reward among the children it used while its children's epochs
+    added up to at most `epochs`; NaN where none fits, or the run logged no child epochs (a
+    run from before they were counted)."""
+    steps, spent = metric_history(client, run, "search/training_child_epochs")
+    best_steps, best = metric_history(client, run, "search/training_best_reward")
+    within = {step for step, total in zip(steps, spent, strict=True) if total <= epochs}
+    values = [value for step, value in zip(best_steps, best, strict=True) if step in within]
+    return values[-1] if values else float("nan")
+
+
 def search_runs(client: MlflowClient, preset: str) -> list[Run]:
     """The searches proper (and random baselines) at `preset`: not the noise ablation's."""
     return [

@@ -12,6 +12,7 @@ from mlflow.tracking import MlflowClient
 
 from gfpas.report.runs import (
     best_so_far,
+    best_within_child_epochs,
     by_setting_and_seed,
     finished_runs,
     metric_history,
@@ -133,8 +134,10 @@ def spread(values: list[float], spec: str = ".5f") -> str:
 
 def search_table(client: MlflowClient, preset: str) -> Table:
     """Per search setting (space, budget, strategy): the best reward over its seeds, at the end
-    and after N trainings (N the fewest any run of the space and budget used), and its best
-    seed's child; a note per space says which strategy is ahead after N, on how many seeds."""
+    and after N trainings (N the fewest any run of the space and budget used), the child-epochs
+    its runs used, and its best seed's child; a note per space says which strategy is ahead
+    after N, on how many seeds, and another the same at the fewest child-epochs any run used
+    (where every run logged them)."""
     table = Table(
         "Architecture search vs random search at an equal budget of child trainings",
         [
@@ -145,6 +148,7 @@ def search_table(client: MlflowClient, preset: str) -> Table:
             "best reward",
             "best after N",
             "trainings used",
+            "child-epochs used",
             "best seed's R1 (−val loss)",
             "its params",
             "its architecture",
@@ -153,7 +157,9 @@ def search_table(client: MlflowClient, preset: str) -> Table:
         notes=[
             "Over seeds: mean ± sample standard deviation (a seed sets the search's draws and "
             "its children's training). N = the fewest trainings any run of the space and budget "
-            "used: the best reward each had found after N distinct children."
+            "used: the best reward each had found after N distinct children. Child-epochs: the "
+            "epochs of all the children a run used (they differ between runs of equal trainings "
+            "where a child's epochs grow with its depth, task.child.epochs_per_layer)."
         ],
     )
     spaces: dict[tuple[str, str], dict[str, dict[int, Run]]] = {}
@@ -164,13 +170,22 @@ def search_table(client: MlflowClient, preset: str) -> Table:
     for (space, budget), strategies in spaces.items():
         runs = [run for seeds in strategies.values() for run in seeds.values()]
         n = min(int(r.data.metrics.get("search/final_child_trainings", 0)) for r in runs)
+        spent = [r.data.metrics.get("search/final_child_epochs") for r in runs]
+        epochs = None if None in spent else int(min(spent))
         after_n: dict[str, dict[int, float]] = {}
+        within_epochs: dict[str, dict[int, float]] = {}
         for strategy, seeds in strategies.items():
             after_n[strategy] = {
                 seed: curve[-1]
                 for seed, run in seeds.items()
                 if (curve := best_so_far(client, run, n)) and not math.isnan(curve[-1])
             }
+            if epochs is not None:
+                within_epochs[strategy] = {
+                    seed: value
+                    for seed, run in seeds.items()
+                    if not math.isnan(value := best_within_child_epochs(client, run, epochs))
+                }
             finished = [r for r in seeds.values() if "search/final_best_reward" in r.data.metrics]
             best = max(
                 finished, key=lambda r: r.data.metrics["search/final_best_reward"], default=None
@@ -187,25 +202,38 @@ def search_table(client: MlflowClient, preset: str) -> Table:
                     spread([r.data.metrics["search/final_best_reward"] for r in finished]),
                     spread(list(after_n[strategy].values())),
                     str(used[0]) if len(used) == 1 else f"{used[0]}–{used[-1]}",
+                    spread(
+                        [
+                            r.data.metrics["search/final_child_epochs"]
+                            for r in seeds.values()
+                            if "search/final_child_epochs" in r.data.metrics
+                        ],
+                        ".0f",
+                    ),
                     fmt(best and best.data.metrics.get("search/final_best_r1"), ".5f"),
                     fmt(best and best.data.metrics.get("search/final_best_params"), ",.0f"),
                     f"`{best_architecture(client, best)}`" if best else "–",
                     " ".join(_short(r) for r in seeds.values()),
                 ]
             )
-        if (note := _es_against_others(space, budget, n, after_n)) is not None:
-            table.notes.append(note)
+        for label, after in (
+            (f"after N = {n} trainings", after_n),
+            (f"within E = {epochs} child-epochs (the fewest any run used)", within_epochs),
+        ):
+            if (note := _es_against_others(space, budget, label, after)) is not None:
+                table.notes.append(note)
     return table
 
 
 def _es_against_others(
-    space: str, budget: str, n: int, after_n: dict[str, dict[int, float]]
+    space: str, budget: str, label: str, best: dict[str, dict[int, float]]
 ) -> str | None:
-    """Whether the ES is ahead of each other strategy after N trainings, on the means over
-    seeds and seed by seed where both ran a seed; None where there is nothing to compare."""
-    es = after_n.get("es", {})
+    """Whether the ES is ahead of each other strategy at the point `label` names (its best
+    rewards there: `best`, by strategy and seed), on the means over seeds and seed by seed
+    where both ran a seed; None where there is nothing to compare."""
+    es = best.get("es", {})
     parts = []
-    for strategy, other in sorted(after_n.items()):
+    for strategy, other in sorted(best.items()):
         if strategy == "es" or not other or not es:
             continue
         shared = sorted(es.keys() & other.keys())
@@ -217,9 +245,7 @@ def _es_against_others(
         )
     if not parts:
         return None
-    return (
-        f"Space {space}, budget {budget}, after N = {n} trainings: es is " + "; ".join(parts) + "."
-    )
+    return f"Space {space}, budget {budget}, {label}: es is " + "; ".join(parts) + "."
 
 
 def four_case_runs(client: MlflowClient, preset: str) -> dict:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -33,6 +33,9 @@ class Evaluation:
     # The trained child's training loss fell from its first epoch to its last, its validation
     # loss did not (gfpas.search.children.ChildRecord.overfits).
     overfits: bool = False
+    # Epochs the child trained (its record's); None: penalised, or scored by the surrogate,
+    # which trains nothing.
+    epochs: int | None = None
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -52,8 +55,18 @@ class Evaluator(Protocol):
         ...
 
 
-# A child's R1 → (R1, its key, whether it was known before: a cache hit, whether it overfits).
-R1Source = Callable[[ArchSpec], tuple[float, str, bool, bool]]
+class R1Result(NamedTuple):
+    """What scoring a child that may be trained gives."""
+
+    r1: float
+    key: str
+    # Known before: found in the cache.
+    cache_hit: bool
+    overfits: bool = False
+    epochs: int | None = None
+
+
+R1Source = Callable[[ArchSpec], R1Result]
 
 
 def penalty(spec: ArchSpec, cfg: RewardConfig) -> Evaluation | None:
@@ -76,10 +89,19 @@ def score(spec: ArchSpec, cfg: RewardConfig, r1_of: R1Source) -> Evaluation:
     penalised = penalty(spec, cfg)
     if penalised is not None:
         return penalised
-    r1, key, hit, overfits = r1_of(spec)
+    result = r1_of(spec)
     r2 = parameter_count(spec)
-    reward = rewards.reward(cfg, r1, r2)
-    return Evaluation(spec.canonical(), "trained", reward, r1, r2, hit, key, overfits)
+    return Evaluation(
+        spec.canonical(),
+        "trained",
+        rewards.reward(cfg, result.r1, r2),
+        result.r1,
+        r2,
+        result.cache_hit,
+        result.key,
+        result.overfits,
+        result.epochs,
+    )
 
 
 class ChildTraining:
@@ -132,12 +154,12 @@ class ChildEvaluator:
             self.trainer.store(ChildRecord(**record))
             self.fresh.add(record["key"])
 
-    def _train(self, spec: ArchSpec) -> tuple[float, str, bool, bool]:
+    def _train(self, spec: ArchSpec) -> R1Result:
         record, hit = self.trainer.train(spec)
         if record.key in self.fresh:
             self.fresh.discard(record.key)
             hit = False
-        return record.r1, record.key, hit, record.overfits
+        return R1Result(record.r1, record.key, hit, record.overfits, len(record.val_total))
 
     def __call__(self, spec: ArchSpec) -> Evaluation:
         return score(spec, self.cfg, self._train)

@@ -98,11 +98,13 @@ class SearchIteration:
 
 @dataclass(frozen=True)
 class ChildUsed:
-    """A child new to this run, which used training number `index` of the budget (from 1)."""
+    """A child new to this run, which used training number `index` of the budget (from 1);
+    `child_epochs`: the epochs of the run's children so far, this one's included."""
 
     index: int
     evaluation: Evaluation
     best_reward: float
+    child_epochs: int
 
 
 SearchRecord = SearchIteration | ChildUsed
@@ -117,7 +119,7 @@ def _count(
     tally: Tally, spec: ArchSpec, evaluation: Evaluation, step: int, observe: Observer
 ) -> None:
     if tally.record(spec, evaluation, step):
-        observe(ChildUsed(len(tally.trainings), evaluation, tally.best_reward))
+        observe(ChildUsed(len(tally.trainings), evaluation, tally.best_reward, tally.child_epochs))
 
 
 def _best(history: list[float | None]) -> float:

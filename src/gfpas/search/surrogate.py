@@ -27,7 +27,7 @@ import numpy as np
 from gfpas.models.arch import ArchSpec
 from gfpas.models.space import SearchSpace
 from gfpas.search import grammar
-from gfpas.search.evaluate import Evaluation, penalty, score
+from gfpas.search.evaluate import Evaluation, R1Result, penalty, score
 from gfpas.search.reward import RewardConfig
 
 # Fourier features per slot function and for the joint function.
@@ -92,12 +92,12 @@ class SurrogateEvaluator:
         z = (additive + self.joint(x.ravel())) / math.sqrt(2.0)
         return BASE_LOSS * math.exp(LOG_SPREAD * z)
 
-    def _r1(self, spec: ArchSpec) -> tuple[float, str, bool, bool]:
+    def _r1(self, spec: ArchSpec) -> R1Result:
         key = spec.digest()
         hit = key in self.seen
         self.seen.add(key)
-        # The surrogate has no training, so no overfitting.
-        return -self.loss(spec), key, hit, False
+        # No training: no overfitting, no epochs.
+        return R1Result(-self.loss(spec), key, hit)
 
     def budget_key(self, spec: ArchSpec) -> str | None:
         return None if penalty(spec, self.cfg) is not None else spec.digest()

@@ -41,6 +41,12 @@ class Tally:
         }
 
     @property
+    def child_epochs(self) -> int:
+        """Epochs of all the children this run used (a child found in the cache counts its
+        epochs too: the budget is the run's, wherever the child was trained)."""
+        return sum(t.get("epochs") or 0 for t in self.trainings)
+
+    @property
     def best_reward(self) -> float:
         return self.best["reward"] if self.best else float("-inf")
 

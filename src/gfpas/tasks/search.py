@@ -90,6 +90,7 @@ def log_search_record(record: SearchRecord) -> None:
             {
                 "search/training_reward": record.evaluation.reward,
                 "search/training_best_reward": record.best_reward,
+                "search/training_child_epochs": record.child_epochs,
             },
             step=record.index,
         )
@@ -266,6 +267,7 @@ def _finish(
             "search/final_best_r1": best["r1"],
             "search/final_best_params": best["r2"],
             "search/final_child_trainings": len(tally.trainings),
+            "search/final_child_epochs": tally.child_epochs,
         }
     )
     result.update(
