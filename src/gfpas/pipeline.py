@@ -36,11 +36,11 @@ NETWORKS = {
 
 # Seeds of the search comparison (es, random search and evolution, mean ± sd over seeds): one
 # seed cannot say which strategy is ahead, since R1 itself varies with the seed of the
-# children's training. smoke's two are the fewest that give a spread. quick's one adds only
-# evolution (its es and random runs at seed 0 read the first stage's children from the cache),
-# since each further seed of quick searches costs about an hour of a 2-core machine
-# (docs/search.md).
-SEARCH_SEEDS = {"smoke": 2, "quick": 1, "paper": 3}
+# children's training. smoke's two are the fewest that give a spread; quick and paper run
+# three. At quick the es and random runs of seed 0 read the first stage's children from the
+# cache, and seeds 1 and 2 cost 1-2 h more on a 2-core machine
+# (docs/report/quick/timings.md): SEARCH_SEEDS=1 skips them.
+SEARCH_SEEDS = {"smoke": 2, "quick": 3, "paper": 3}
 
 
 def stages(networks: str = "searched", search_seeds: int = 1) -> list[tuple[str, list[str]]]:
