@@ -162,6 +162,12 @@ def test_out_of_range_values_fail_before_any_work(make_cfg, override, message):
         (["task=search", "task.controller.init_scale=0"], "task.controller.init_scale=0.0 is"),
         (["task=search", "task.child.epochs=0"], "task.child.epochs=0 is not allowed"),
         (["task=search", "task.child.lr=0"], "task.child.lr=0.0 is not allowed"),
+        (["task=search", "task.halving.keep=0"], "task.halving.keep=0.0 is not allowed"),
+        (["task=search", "task.halving.epochs=-1"], "task.halving.epochs=-1 is not allowed"),
+        (
+            ["task=search", "preset=quick", "task.halving.epochs=4"],
+            r"task.halving.epochs=4 is not allowed with task.child.epochs=4: a screen must",
+        ),
         # A config nested in another task's is named where it sits, not where it usually does.
         (["task=search", "task.data.workers=0"], "task.data.workers=0 is not allowed"),
         (["task=bc", "task.data.train_episodes=-1"], "task.data.train_episodes=-1 is not"),

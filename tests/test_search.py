@@ -28,6 +28,7 @@ from gfpas.search.children import ChildRecord, ChildTrainer, ChildTrainingConfig
 from gfpas.search.controller import Controller, ControllerConfig, Decoding, lstm_step
 from gfpas.search.evaluate import ChildEvaluator, Evaluation
 from gfpas.search.fit import Fit
+from gfpas.search.halving import HalvingEvaluator, promoted
 from gfpas.search.loop import ChildUsed, Growth, SearchIteration, _grow, mutate
 from gfpas.search.reward import RewardConfig, reward
 from gfpas.search.surrogate import SurrogateEvaluator
@@ -229,6 +230,72 @@ def test_penalised_children_are_recorded_not_trained(demos, tmp_path, monkeypatc
     assert not (tmp_path / "cache").exists()
 
 
+@pytest.mark.parametrize(
+    ("earlier", "keep", "expected"),
+    [
+        ([], 0.25, True),  # the first child always
+        ([-0.05], 0.25, False),  # second, behind the first: 1 better, not < 0.5
+        ([-0.07], 0.25, True),  # second, ahead of the first
+        ([-0.07, -0.06, -0.05], 0.5, True),  # 1 better < 0.5 * 4
+        ([-0.04, -0.03, -0.05], 0.5, False),  # 2 better, not < 2
+        ([-0.04, -0.03, -0.05], 1.0, True),  # keep 1: every child
+    ],
+)
+def test_a_screened_child_is_promoted_if_among_the_best_keep_so_far(earlier, keep, expected):
+    assert promoted(-0.06, earlier, keep) is expected
+
+
+def test_a_halving_screen_trains_in_full_only_the_children_it_promotes(
+    demos, tmp_path, monkeypatch
+):
+    trainer = make_trainer(demos, tmp_path / "cache")  # full training: 2 epochs
+    cfg = RewardConfig()
+    journal = tmp_path / "halving.json"
+
+    def halving() -> HalvingEvaluator:
+        screen = ChildEvaluator(trainer, cfg, epochs=1)
+        return HalvingEvaluator(screen, ChildEvaluator(trainer, cfg), 0.5, journal)
+
+    children = [
+        ArchSpec(conv=[ConvLayer(k, k, s, s, f, 2, 1.0)], fc=[FcLayer(8, 1.0)])
+        for k, s, f in ((5, 3, 4), (3, 3, 2), (5, 2, 4), (3, 2, 2), (7, 3, 2))
+    ]
+    evaluator = halving()
+    evaluator.prefetch(children[:2])  # screens and decides in order, as the calls do
+    evaluations = [evaluator(child) for child in children]
+    screened = [trainer.cached(child, epochs=1) for child in children]
+    assert all(record is not None and len(record.val_total) == 1 for record in screened)
+    decided = json.loads(journal.read_text())
+    assert list(decided) == [trainer.key(child) for child in children]
+    r1s = []
+    for child, evaluation, record in zip(children, evaluations, screened, strict=True):
+        assert decided[trainer.key(child)]["r1"] == record.r1
+        expected = promoted(record.r1, r1s, 0.5)
+        r1s.append(record.r1)
+        # Identified by the full training's key whether promoted or not: one child, one key.
+        assert evaluation.key == trainer.key(child)
+        full = trainer.cached(child)
+        if expected:
+            assert evaluation.status == "trained" and evaluation.epochs == 1 + 2
+            assert full is not None and evaluation.r1 == full.r1
+        else:
+            assert evaluation.status == "screened" and evaluation.epochs == 1
+            assert full is None and evaluation.r1 == record.r1
+    statuses = [e.status for e in evaluations]
+    assert statuses[0] == "trained" and "screened" in statuses
+    # A screened child is never the search's best, whatever its reward.
+    tally = Tally()
+    for step, (child, evaluation) in enumerate(zip(children, evaluations, strict=True)):
+        tally.record(child, evaluation, step)
+    assert tally.best["status"] == "trained"
+    assert tally.child_epochs == sum(e.epochs for e in evaluations)
+    # A resumed search (a new evaluator on the journal) gets the same answers, from the cache.
+    monkeypatch.setattr("lightning.Trainer.fit", lambda *a, **k: pytest.fail("trained again"))
+    again = [halving()(child) for child in children]
+    assert [e.status for e in again] == statuses
+    assert [(e.reward, e.epochs) for e in again] == [(e.reward, e.epochs) for e in evaluations]
+
+
 # --- the search end to end ------------------------------------------------------------------
 
 
@@ -266,6 +333,33 @@ def test_a_tiny_search_improves_on_its_first_iterate(make_cfg, store, tmp_path):
     exported = OmegaConf.load(tmp_path / "conf" / "model" / "found.yaml")
     assert exported.name == "found" and exported.search_space == "tiny"
     assert ArchSpec.from_dict(OmegaConf.to_container(exported)).canonical() == result["best_arch"]
+
+
+@pytest.mark.parametrize("strategy", ["es", "random", "evolution"])
+def test_a_search_with_a_halving_screen_counts_each_childs_screen_and_full_epochs(
+    make_cfg, store, strategy
+):
+    overrides = [
+        f"task.strategy={strategy}",
+        "task.child_trainings=6",
+        "task.child.epochs=2",
+        "task.halving.epochs=1",
+        "task.halving.keep=0.5",
+    ]
+    result = run_task(make_cfg(*SEARCH, *overrides))
+    run = store.get_run(result["run_id"])
+    assert run.data.tags["gfpas.search.halving"] == "1 epochs, keep 0.5"
+    trained = json.loads(
+        Path(store.download_artifacts(run.info.run_id, "search/trainings.json")).read_text()
+    )
+    full = [t for t in trained if t["status"] == "trained"]
+    assert len(trained) == result["child_trainings"] == 6
+    assert trained[0]["status"] == "trained" and len(full) < len(trained)
+    assert {t["epochs"] for t in trained} == {1, 3}  # screened: 1; promoted: 1 + 2
+    metrics = run.data.metrics
+    assert metrics["search/final_full_trainings"] == len(full)
+    assert metrics["search/final_child_epochs"] == sum(t["epochs"] for t in trained)
+    assert result["best_reward"] == max(t["reward"] for t in full)
 
 
 @pytest.mark.parametrize(

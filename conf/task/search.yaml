@@ -30,6 +30,13 @@ child:
   val_frames: ${preset.search_child_val_frames}
   batch_size: 64
   lr: 1.0e-3
+# A successive-halving screen (gfpas.search.halving; any strategy; beyond the paper): each new
+# child first trains `epochs` epochs, and only one whose screened R1 is among the best `keep`
+# of the run's screened R1s so far trains in full. 0 epochs: no screen, the paper's search.
+#   python -m gfpas +experiment=search_small task.halving.epochs=1 preset=quick
+halving:
+  epochs: 0
+  keep: 0.25
 child_trainings: ${preset.search_child_trainings}
 max_iterations: ${preset.search_iterations}
 start_depth: 1

@@ -96,12 +96,14 @@ def networks_note(runs: list[Run]) -> str:
 
 
 def search_setting(run: Run) -> tuple[str, str, str]:
-    """(space, parameter budget, strategy) of a search run: the runs of a setting differ in
-    their seed."""
+    """(space, parameter budget, strategy) of a search run, its strategy named with its
+    successive-halving screen where it had one: the runs of a setting differ in their seed."""
+    strategy = tag(run, tag_names.SEARCH_STRATEGY)
+    halving = tag(run, tag_names.SEARCH_HALVING)
     return (
         tag(run, tag_names.SEARCH_SPACE),
         run.data.params.get("reward.param_budget", "None"),
-        tag(run, tag_names.SEARCH_STRATEGY),
+        f"{strategy} + halving ({halving})" if halving else strategy,
     )
 
 

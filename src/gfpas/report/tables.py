@@ -119,7 +119,9 @@ def best_architecture(client: MlflowClient, run: Run) -> str:
     """The best trained child of a search run, from the trainings it logged."""
     path = client.download_artifacts(run.info.run_id, "search/trainings.json")
     trainings = json.loads(Path(path).read_text())
-    return max(trainings, key=lambda t: t["reward"])["arch"] if trainings else "–"
+    # A child a successive-halving screen did not promote was never trained in full.
+    trained = [t for t in trainings if t["status"] == "trained"]
+    return max(trained, key=lambda t: t["reward"])["arch"] if trained else "–"
 
 
 def spread(values: list[float], spec: str = ".5f") -> str:

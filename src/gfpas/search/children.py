@@ -85,15 +85,17 @@ class ChildTrainer:
             limits={"train": cfg.train_frames, "val": cfg.val_frames},
         )
 
-    def epochs(self, spec: ArchSpec) -> int:
-        return self.cfg.epochs_for(len(spec.conv) + len(spec.fc))
+    def epochs(self, spec: ArchSpec, epochs: int | None = None) -> int:
+        """The epochs the child trains: `epochs` where given (a successive-halving screen's
+        short training), else the config's rule for its depth."""
+        return epochs or self.cfg.epochs_for(len(spec.conv) + len(spec.fc))
 
-    def key(self, spec: ArchSpec) -> str:
+    def key(self, spec: ArchSpec, epochs: int | None = None) -> str:
         # The training this child gets: its own epochs, not the rule (with epochs_per_layer 0,
         # the keys of the children trained before the rule existed).
         training = asdict(self.cfg)
         del training["epochs_per_layer"]
-        training["epochs"] = self.epochs(spec)
+        training["epochs"] = self.epochs(spec, epochs)
         return digest(
             {
                 "arch": spec.canonical(),
@@ -106,16 +108,17 @@ class ChildTrainer:
     def _path(self, key: str) -> Path:
         return self.cache_dir / f"{key}.json"
 
-    def cached(self, spec: ArchSpec) -> ChildRecord | None:
-        key = self.key(spec)
+    def cached(self, spec: ArchSpec, epochs: int | None = None) -> ChildRecord | None:
+        key = self.key(spec, epochs)
         path = self._path(key)
         if not path.exists():
             return None
         return read_record(path, key)
 
-    def train(self, spec: ArchSpec) -> tuple[ChildRecord, bool]:
-        """(record, cache hit?). Raises ArchitectureError if the child cannot be built."""
-        record = self.cached(spec)
+    def train(self, spec: ArchSpec, epochs: int | None = None) -> tuple[ChildRecord, bool]:
+        """(record, cache hit?) of the child trained `self.epochs(spec, epochs)` epochs.
+        Raises ArchitectureError if the child cannot be built."""
+        record = self.cached(spec, epochs)
         if record is not None:
             return record, True
         params = parameter_count(spec)
@@ -125,7 +128,7 @@ class ChildTrainer:
         model = BehaviouralCloning(spec.to_dict(), mean, std, lr=self.cfg.lr)
         history = LossHistory()
         trainer = L.Trainer(
-            max_epochs=self.epochs(spec),
+            max_epochs=self.epochs(spec, epochs),
             accelerator=self.accelerator,
             devices=1,
             logger=False,
@@ -137,7 +140,7 @@ class ChildTrainer:
         )
         trainer.fit(model, datamodule=self.data)
         record = ChildRecord(
-            key=self.key(spec),
+            key=self.key(spec, epochs),
             arch=spec.canonical(),
             params=params,
             r1=r1(history.val_total),

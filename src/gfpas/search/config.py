@@ -107,3 +107,23 @@ class ChildTrainingConfig:
     def epochs_for(self, layers: int) -> int:
         """Epochs of a child of `layers` hidden layers (conv and fc)."""
         return self.epochs + self.epochs_per_layer * max(layers - 1, 0)
+
+
+@dataclass
+class HalvingConfig:
+    """A successive-halving screen of the children (beyond the paper; one rung of
+    asynchronous successive halving, Li et al. 2020): every new child first trains `epochs`
+    epochs, and only one whose screened R1 is among the best `keep` of the screened R1s of the
+    run so far (itself included) is trained in full. 0 epochs: no screen, every child trains
+    in full (the paper's search)."""
+
+    epochs: int = 0
+    keep: float = 0.25
+
+    def __post_init__(self) -> None:
+        if self.epochs < 0:
+            raise ValueError(
+                f"task.halving.epochs={self.epochs!r} is not allowed: must be >= 0 (0: no screen)"
+            )
+        if not 0 < self.keep <= 1:
+            raise ValueError(f"task.halving.keep={self.keep!r} is not allowed: must be in (0, 1]")

@@ -22,7 +22,8 @@ from gfpas.search.reward import RewardConfig
 @dataclass(frozen=True)
 class Evaluation:
     arch: str
-    # trained | over_budget | collapsed
+    # trained | screened (a successive-halving screen's short training only, not promoted to
+    # the full one: gfpas.search.halving) | over_budget | collapsed
     status: str
     reward: float
     r1: float | None
@@ -106,33 +107,43 @@ def score(spec: ArchSpec, cfg: RewardConfig, r1_of: R1Source) -> Evaluation:
 
 class ChildTraining:
     """A backend's chunk evaluator that trains children where the backend's workers run: one
-    ChildTrainer per worker (its arguments: the ChildTrainer's), one ArchSpec dict per
-    member; each child's record comes back (and is in the worker's cache too)."""
+    ChildTrainer per worker (its arguments: the ChildTrainer's), one [ArchSpec dict, epochs]
+    per member (epochs None: the config's rule, see ChildTrainer.epochs); each child's record
+    comes back (and is in the worker's cache too)."""
 
     def __init__(self, *trainer_args: Any) -> None:
         self.trainer = ChildTrainer(*trainer_args)
 
-    def __call__(self, candidates: np.ndarray, specs: list[dict]) -> list[dict]:
-        return [self.trainer.train(ArchSpec.from_dict(spec))[0].to_json() for spec in specs]
+    def __call__(self, candidates: np.ndarray, members: list[list]) -> list[dict]:
+        return [
+            self.trainer.train(ArchSpec.from_dict(spec), epochs)[0].to_json()
+            for spec, epochs in members
+        ]
 
 
 class ChildEvaluator:
     """Children trained by `trainer` (in this process), or with `backend` (its chunk
     evaluator a ChildTraining of the same trainer's arguments) when the loop prefetches a
     population's children: its workers train them at once, and the calls that follow read the
-    cache."""
+    cache. `epochs`: every child trains that many (a successive-halving screen,
+    gfpas.search.halving); None: the trainer's rule for the child's depth."""
 
     def __init__(
-        self, trainer: ChildTrainer, cfg: RewardConfig, backend: EvaluationBackend | None = None
+        self,
+        trainer: ChildTrainer,
+        cfg: RewardConfig,
+        backend: EvaluationBackend | None = None,
+        epochs: int | None = None,
     ) -> None:
         self.trainer = trainer
         self.cfg = cfg
         self.backend = backend
+        self.epochs = epochs
         # Keys the backend trained for this run and no call has answered yet: not cache hits.
         self.fresh: set[str] = set()
 
     def budget_key(self, spec: ArchSpec) -> str | None:
-        return None if penalty(spec, self.cfg) is not None else self.trainer.key(spec)
+        return None if penalty(spec, self.cfg) is not None else self.trainer.key(spec, self.epochs)
 
     def prefetch(self, specs: Sequence[ArchSpec]) -> None:
         if self.backend is None:
@@ -140,14 +151,16 @@ class ChildEvaluator:
         todo = {
             key: spec
             for spec in specs
-            if (key := self.trainer.key(spec)) not in self.fresh
-            and self.trainer.cached(spec) is None
+            if (key := self.trainer.key(spec, self.epochs)) not in self.fresh
+            and self.trainer.cached(spec, self.epochs) is None
         }
         if not todo:
             return
         # The candidates are not the children's (a member is an ArchSpec): one row each.
         trained = self.backend.evaluate_chunks(
-            np.zeros(1, np.float32), None, [spec.to_dict() for spec in todo.values()]
+            np.zeros(1, np.float32),
+            None,
+            [[spec.to_dict(), self.epochs] for spec in todo.values()],
         )
         # Into this process's cache as well: a worker on another node has a cache of its own.
         for record in trained:
@@ -155,7 +168,7 @@ class ChildEvaluator:
             self.fresh.add(record["key"])
 
     def _train(self, spec: ArchSpec) -> R1Result:
-        record, hit = self.trainer.train(spec)
+        record, hit = self.trainer.train(spec, self.epochs)
         if record.key in self.fresh:
             self.fresh.discard(record.key)
             hit = False

@@ -28,6 +28,7 @@ from gfpas.search.config import (
     ChildTrainingConfig,
     ControllerConfig,
     EvolutionConfig,
+    HalvingConfig,
     LocalityConfig,
 )
 
@@ -229,6 +230,9 @@ class SearchTaskConfig:
     locality: LocalityConfig = field(default_factory=LocalityConfig)
     evolution: EvolutionConfig = field(default_factory=EvolutionConfig)
     child: ChildTrainingConfig = field(default_factory=ChildTrainingConfig)
+    # Any strategy: a successive-halving screen of short trainings before the full ones
+    # (gfpas.search.halving); epochs 0, none.
+    halving: HalvingConfig = field(default_factory=HalvingConfig)
     # Distinct children a run may use (trained, or found in the shared cache).
     child_trainings: int = "${preset.search_child_trainings}"  # type: ignore[assignment]
     # es: controller iterations; random, evolution: draws, as many as the ES's evaluations in
@@ -282,6 +286,12 @@ class SearchTaskConfig:
             raise ValueError(
                 "task.restarts=true is not allowed with task.screen=0: a restart starts from "
                 "a new screen; set task.screen >= 1"
+            )
+        if self.halving.epochs and self.halving.epochs >= self.child.epochs:
+            raise ValueError(
+                f"task.halving.epochs={self.halving.epochs!r} is not allowed with "
+                f"task.child.epochs={self.child.epochs!r}: a screen must train fewer epochs "
+                "than the shallowest child's full training (0: no screen)"
             )
         if self.export_name is not None:
             check_plain_name("task.export_name", self.export_name)

@@ -36,6 +36,7 @@ from gfpas.search.children import ChildTrainer, ChildTrainingConfig
 from gfpas.search.controller import Controller
 from gfpas.search.evaluate import ChildEvaluator, ChildTraining, Evaluator
 from gfpas.search.fit import Fit
+from gfpas.search.halving import HalvingEvaluator
 from gfpas.search.loop import (
     Budget,
     ChildUsed,
@@ -202,21 +203,31 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     keys = ("task", "reward", "search_space", "optimizer", "seed")
     state_dir = Path(cfg.paths.state_dir) / "search" / identity(cfg, keys)
     strategy = container["task"]["strategy"]
+    halving = task.halving
     tags = {
         tag_names.SEARCH_STRATEGY: strategy,
+        **(
+            {tag_names.SEARCH_HALVING: f"{halving.epochs} epochs, keep {halving.keep}"}
+            if halving.epochs
+            else {}
+        ),
         tag_names.SEARCH_SPACE: space.name,
         tag_names.NOISE: container["optimizer"]["noise"],
         tag_names.ESTIMATOR: container["optimizer"]["estimator"],
         tag_names.NOISE_SCALE: str(cfg.optimizer.scale),
         tag_names.DATASET: root.name,
     }
-    with tracked_run(
-        cfg, run_name=f"search-{strategy}-{space.name}", tags=tags, state_dir=state_dir
-    ) as run_id:
+    name = f"search-{strategy}{'-halving' if halving.epochs else ''}-{space.name}"
+    with tracked_run(cfg, run_name=name, tags=tags, state_dir=state_dir) as run_id:
         # Start over only under the run's lock on the state directory (a run of this config
         # may be live); the shared child cache stays.
         if not cfg.resume:
-            for name in ("es_state.npz", "random_state.json", "evolution_state.json"):
+            for name in (
+                "es_state.npz",
+                "random_state.json",
+                "evolution_state.json",
+                "halving.json",
+            ):
                 (state_dir / name).unlink(missing_ok=True)
         # Children train on train and are scored on val; the test split stays unused.
         log_demonstrations(root, ("train", "val"))
@@ -226,7 +237,12 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         trainer_args = (root, stats, child_cfg, cache_dir, cfg.seed, accelerator)
         trainer = ChildTrainer(*trainer_args)
         with _child_backend(cfg, functools.partial(ChildTraining, *trainer_args)) as backend:
-            evaluator = ChildEvaluator(trainer, reward_cfg, backend)
+            evaluator: Evaluator = ChildEvaluator(trainer, reward_cfg, backend)
+            if halving.epochs:
+                screen = ChildEvaluator(trainer, reward_cfg, backend, epochs=halving.epochs)
+                evaluator = HalvingEvaluator(
+                    screen, evaluator, halving.keep, state_dir / "halving.json"
+                )
             tally = run_strategy(cfg, evaluator, state_dir, observe=log_search_record)
         result = _finish(cfg, tally, space, strategy, run_id)
     return result
@@ -268,6 +284,7 @@ def _finish(
             "search/final_best_params": best["r2"],
             "search/final_child_trainings": len(tally.trainings),
             "search/final_child_epochs": tally.child_epochs,
+            "search/final_full_trainings": sum(t["status"] == "trained" for t in tally.trainings),
         }
     )
     result.update(

@@ -80,13 +80,19 @@ METRICS: dict[str, str] = {
     "search/training_reward": "Reward of the child that used this training.",
     "search/training_best_reward": "Best reward so far, against child trainings used.",
     "search/training_child_epochs": "Epochs of the run's children so far, this one's included "
-    "(a child's epochs grow with its depth where task.child.epochs_per_layer > 0).",
+    "(a child's epochs grow with its depth where task.child.epochs_per_layer > 0; with a "
+    "successive-halving screen, a child counts its screen's epochs, and its full training's "
+    "if promoted).",
     # task=search, once at the end.
     "search/final_best_reward": "Reward of the best child of the run.",
     "search/final_best_r1": "R1 of the best child.",
     "search/final_best_params": "Parameters of the best child.",
     "search/final_child_trainings": "Child trainings the run used in all.",
     "search/final_child_epochs": "Epochs of all the children the run used.",
+    "search/final_full_trainings": (
+        "Children the run trained in full: all it used, less those a successive-halving "
+        "screen (task.halving) did not promote."
+    ),
     # task=adapt, per iteration (step = iteration). Lifetime counters count every episode of
     # every perturbed policy since the run began, across resumes.
     "adapt/centre_reward_pct": "Mean reward % of the centre policy (the iterate before this "

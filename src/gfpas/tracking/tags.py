@@ -36,6 +36,8 @@ GIT_DIRTY = "gfpas.git_dirty"  # whether the checkout had local changes
 ARCH = "gfpas.arch"  # the digest of a BC model's ArchSpec
 PID = "gfpas.pid"  # the process id of a sweep's parent
 SEARCH_STRATEGY = "gfpas.search.strategy"  # a search's strategy (es, random, evolution)
+# A search's successive-halving screen ("1 epochs, keep 0.25"); absent: none.
+SEARCH_HALVING = "gfpas.search.halving"
 SEARCH_BEST_ARCH = "gfpas.search.best_arch"  # a search's best child
 SEARCH_CURRENT_ARCH = "gfpas.search.current_arch"  # the centre's child at the latest iteration
 
