@@ -303,10 +303,12 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
 
     experiment = store.create_experiment("search_small")
 
-    def search(strategy: str, seed: int, best: list[float], epochs: list[int]) -> None:
+    def search(
+        strategy: str, seed: int, best: list[float], epochs: list[int], halving: str = ""
+    ) -> None:
         """A finished search run as task=search logs one: its best reward and its children's
         epochs so far after each training (`epochs`: each child's), its final figures and its
-        trainings."""
+        trainings; `halving`: its successive-halving screen's tag."""
         run = store.create_run(
             experiment,
             tags={
@@ -314,6 +316,7 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
                 tags.PRESET: "smoke",
                 tags.SEARCH_STRATEGY: strategy,
                 tags.SEARCH_SPACE: "paper",
+                **({tags.SEARCH_HALVING: halving} if halving else {}),
             },
         )
         run_id = run.info.run_id
@@ -326,7 +329,7 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
                  "child_trainings": len(best), "child_epochs": sum(epochs)}  # fmt: skip
         for key, value in final.items():
             store.log_metric(run_id, f"search/final_{key}", value)
-        trainings = [{"arch": f"{strategy}-{seed}", "reward": best[-1]}]
+        trainings = [{"arch": f"{strategy}-{seed}", "reward": best[-1], "status": "trained"}]
         store.log_text(run_id, json.dumps(trainings), "search/trainings.json")
         store.set_terminated(run_id, "FINISHED")
 
@@ -337,7 +340,12 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
     search("random", 1, [-3.0, -3.0, -3.0], [2, 2, 2])
     # The newest run of seed 1: it stands for it.
     search("random", 1, [-9.0, -9.0, -9.0], [3, 3, 3])
-    (es, random) = search_table(store, "smoke").rows
+    # Random search with a screen: more children, most of them trained 1 epoch.
+    screen = "1 epochs, keep 0.25"
+    search("random", 0, [-6.0, -4.0, -3.0, -3.0, -2.0, -2.0], [3, 1, 1, 3, 1, 1], screen)
+    search("random", 1, [-5.0, -5.0, -2.0, -2.0, -2.0, -2.0], [3, 1, 1, 1, 1, 1], screen)
+    (es, random, screened) = search_table(store, "smoke").rows
+    assert screened[2:4] == ["random + halving (1 epochs, keep 0.25)", "2"]
     # After N = 3 trainings (random's): es -2 and -4, random -4 and -9.
     assert es[:8] == ["paper", "252241", "es", "2", "-1.50000 ± 0.70711", "-3.00000 ± 1.41421",
                       "4", "13 ± 1"]  # fmt: skip
@@ -345,11 +353,21 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
                           "-6.50000 ± 3.53553", "3", "8 ± 2"]  # fmt: skip
     # The best seed's child: es seed 1 (-1).
     assert es[8:11] == ["-1.00000", "1,001", "`es-1`"] and len(es[11].split()) == 2
-    (after_n, within_epochs) = search_table(store, "smoke").notes[1:]
+    (after_n, screened_after_n, within_epochs, screened_within) = search_table(
+        store, "smoke"
+    ).notes[1:]
     assert (
         "after N = 3 trainings: es is ahead of random by 3.50000 on the means (ahead on 2 of 2 "
         "seeds)" in after_n
     )
+    # A screened strategy is compared with the same strategy without a screen, not with es.
+    # After 3 children: -3 and -2 against -4 and -9; within 6 child-epochs the same (seed 0:
+    # its first 3 children; seed 1: its first 4).
+    for note in (screened_after_n, screened_within):
+        assert (
+            "random + halving (1 epochs, keep 0.25) is ahead of random by 4.00000 on the means "
+            "(ahead on 2 of 2 seeds)" in note
+        )
     # Within E = 6 child-epochs (random seed 0's): es -3 (2 children) and -4 (2), random -4
     # (3) and -9 (2).
     assert (

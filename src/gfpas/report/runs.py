@@ -95,6 +95,11 @@ def networks_note(runs: list[Run]) -> str:
     return "Networks: " + "; ".join(f"{net} = {how}" for net, how in played) + "."
 
 
+# How a search setting's strategy names its successive-halving screen: "random + halving (1
+# epochs, keep 0.25)".
+HALVING = " + halving ("
+
+
 def search_setting(run: Run) -> tuple[str, str, str]:
     """(space, parameter budget, strategy) of a search run, its strategy named with its
     successive-halving screen where it had one: the runs of a setting differ in their seed."""
@@ -103,7 +108,7 @@ def search_setting(run: Run) -> tuple[str, str, str]:
     return (
         tag(run, tag_names.SEARCH_SPACE),
         run.data.params.get("reward.param_budget", "None"),
-        f"{strategy} + halving ({halving})" if halving else strategy,
+        f"{strategy}{HALVING}{halving})" if halving else strategy,
     )
 
 

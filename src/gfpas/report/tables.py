@@ -11,6 +11,7 @@ from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
 from gfpas.report.runs import (
+    HALVING,
     best_so_far,
     best_within_child_epochs,
     by_setting_and_seed,
@@ -161,7 +162,11 @@ def search_table(client: MlflowClient, preset: str) -> Table:
             "its children's training). N = the fewest trainings any run of the space and budget "
             "used: the best reward each had found after N distinct children. Child-epochs: the "
             "epochs of all the children a run used (they differ between runs of equal trainings "
-            "where a child's epochs grow with its depth, task.child.epochs_per_layer)."
+            "where a child's epochs grow with its depth, task.child.epochs_per_layer). A "
+            "strategy + halving screened every child it used a few epochs and trained in full "
+            "only those its screen promoted (task.halving): its trainings are children seen, "
+            "so it compares fairly within E child-epochs, against the same strategy without a "
+            "screen."
         ],
     )
     spaces: dict[tuple[str, str], dict[str, dict[int, Run]]] = {}
@@ -222,32 +227,51 @@ def search_table(client: MlflowClient, preset: str) -> Table:
             (f"after N = {n} trainings", after_n),
             (f"within E = {epochs} child-epochs (the fewest any run used)", within_epochs),
         ):
-            if (note := _es_against_others(space, budget, label, after)) is not None:
-                table.notes.append(note)
+            for subject, others in _comparisons(list(strategies)):
+                note = _ahead_of_others(space, budget, label, after, subject, others)
+                if note is not None:
+                    table.notes.append(note)
     return table
 
 
-def _es_against_others(
-    space: str, budget: str, label: str, best: dict[str, dict[int, float]]
+def _ahead_of_others(
+    space: str,
+    budget: str,
+    label: str,
+    best: dict[str, dict[int, float]],
+    subject: str,
+    others: list[str],
 ) -> str | None:
-    """Whether the ES is ahead of each other strategy at the point `label` names (its best
-    rewards there: `best`, by strategy and seed), on the means over seeds and seed by seed
-    where both ran a seed; None where there is nothing to compare."""
-    es = best.get("es", {})
+    """Whether strategy `subject` is ahead of each of `others` at the point `label` names
+    (their best rewards there: `best`, by strategy and seed), on the means over seeds and seed
+    by seed where both ran a seed; None where there is nothing to compare."""
+    mine = best.get(subject, {})
     parts = []
-    for strategy, other in sorted(best.items()):
-        if strategy == "es" or not other or not es:
+    for strategy in others:
+        other = best.get(strategy, {})
+        if not other or not mine:
             continue
-        shared = sorted(es.keys() & other.keys())
-        ahead = sum(es[seed] > other[seed] for seed in shared)
-        gap = np.mean(list(es.values())) - np.mean(list(other.values()))
+        shared = sorted(mine.keys() & other.keys())
+        ahead = sum(mine[seed] > other[seed] for seed in shared)
+        gap = np.mean(list(mine.values())) - np.mean(list(other.values()))
         parts.append(
             f"{'ahead of' if gap > 0 else 'behind'} {strategy} by {abs(gap):.5f} on the means "
             f"(ahead on {ahead} of {len(shared)} seeds)"
         )
     if not parts:
         return None
-    return f"Space {space}, budget {budget}, {label}: es is " + "; ".join(parts) + "."
+    return f"Space {space}, budget {budget}, {label}: {subject} is " + "; ".join(parts) + "."
+
+
+def _comparisons(strategies: list[str]) -> list[tuple[str, list[str]]]:
+    """(subject, the strategies it is compared with) for the notes: es against every other
+    strategy without a screen, and each strategy with a successive-halving screen against the
+    same strategy without one."""
+    plain = sorted(s for s in strategies if HALVING not in s)
+    pairs = [("es", [s for s in plain if s != "es"])]
+    for strategy in sorted(s for s in strategies if HALVING in s):
+        pairs.append((strategy, [strategy.split(HALVING)[0]]))
+    return pairs
 
 
 def four_case_runs(client: MlflowClient, preset: str) -> dict:
