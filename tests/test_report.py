@@ -298,7 +298,7 @@ def test_table_2_reads_the_train_loss_of_a_bc_run_that_resumed_a_finished_traini
 
 
 def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monkeypatch):
-    from gfpas.report.tables import search_table
+    from gfpas.report.tables import _ahead_of_others, search_table
     from gfpas.tracking import tags
 
     experiment = store.create_experiment("search_small")
@@ -358,7 +358,7 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
     ).notes[1:]
     assert (
         "after N = 3 trainings: es is ahead of random by 3.50000 on the means (ahead on 2 of 2 "
-        "seeds)" in after_n
+        "seeds, level on 0)" in after_n
     )
     # A screened strategy is compared with the same strategy without a screen, not with es.
     # After 3 children: -3 and -2 against -4 and -9; within 6 child-epochs the same (seed 0:
@@ -366,13 +366,20 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
     for note in (screened_after_n, screened_within):
         assert (
             "random + halving (1 epochs, keep 0.25) is ahead of random by 4.00000 on the means "
-            "(ahead on 2 of 2 seeds)" in note
+            "(ahead on 2 of 2 seeds, level on 0)" in note
         )
     # Within E = 6 child-epochs (random seed 0's): es -3 (2 children) and -4 (2), random -4
     # (3) and -9 (2).
     assert (
         "within E = 6 child-epochs (the fewest any run used): es is ahead of random by 3.00000 "
-        "on the means (ahead on 2 of 2 seeds)" in within_epochs
+        "on the means (ahead on 2 of 2 seeds, level on 0)" in within_epochs
+    )
+    # Where the means are equal (a screen that promoted the same best children), it says so.
+    level = _ahead_of_others(
+        "paper", "1", "after N", {"random": {0: -1.0}, "r + h": {0: -1.0}}, "r + h", ["random"]
+    )
+    assert level.endswith(
+        "r + h is level with random on the means (ahead on 0 of 1 seeds, level on 1)."
     )
 
     plotted = {}

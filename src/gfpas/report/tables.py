@@ -254,9 +254,15 @@ def _ahead_of_others(
         shared = sorted(mine.keys() & other.keys())
         ahead = sum(mine[seed] > other[seed] for seed in shared)
         gap = np.mean(list(mine.values())) - np.mean(list(other.values()))
+        # Equal means: both found the same children's rewards (a screen that promoted them).
+        standing = (
+            ("level with" if gap == 0 else f"{'ahead of' if gap > 0 else 'behind'}")
+            + f" {strategy}"
+            + ("" if gap == 0 else f" by {abs(gap):.5f}")
+        )
         parts.append(
-            f"{'ahead of' if gap > 0 else 'behind'} {strategy} by {abs(gap):.5f} on the means "
-            f"(ahead on {ahead} of {len(shared)} seeds)"
+            f"{standing} on the means (ahead on {ahead} of {len(shared)} seeds, level on "
+            f"{sum(mine[seed] == other[seed] for seed in shared)})"
         )
     if not parts:
         return None
