@@ -54,9 +54,9 @@ def main() -> None:
     full = [r for r in records if len(r["val_total"]) == args.epochs and r["r1"] >= args.min_r1]
     short = [r for r in records if len(r["val_total"]) < args.epochs]
     by_arch = {r["arch"]: r for r in full}
-    # A screen's record beside the full record of the same child: the first epochs must match
-    # (same dataset and seed: a child's architecture can be in the cache for several datasets,
-    # so only pairs whose first epoch agrees to 1e-6 are taken for one training).
+    # A screen's record beside a full record of the same architecture: of one training (same
+    # dataset and seed) where its epochs equal the full one's first epochs. An architecture may
+    # be in the cache for several datasets, so the equal pairs are counted, not assumed.
     gaps = [
         max(
             abs(a - b)

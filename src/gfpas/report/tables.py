@@ -255,11 +255,10 @@ def _ahead_of_others(
         ahead = sum(mine[seed] > other[seed] for seed in shared)
         gap = np.mean(list(mine.values())) - np.mean(list(other.values()))
         # Equal means: both found the same children's rewards (a screen that promoted them).
-        standing = (
-            ("level with" if gap == 0 else f"{'ahead of' if gap > 0 else 'behind'}")
-            + f" {strategy}"
-            + ("" if gap == 0 else f" by {abs(gap):.5f}")
-        )
+        if gap == 0:
+            standing = f"level with {strategy}"
+        else:
+            standing = f"{'ahead of' if gap > 0 else 'behind'} {strategy} by {abs(gap):.5f}"
         parts.append(
             f"{standing} on the means (ahead on {ahead} of {len(shared)} seeds, level on "
             f"{sum(mine[seed] == other[seed] for seed in shared)})"
