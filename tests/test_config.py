@@ -146,6 +146,9 @@ def test_unknown_enum_value_lists_the_allowed(make_cfg):
         ("optimizer.scale=-0.07", "optimizer.scale=-0.07 is not allowed"),
         ("task.dim=0", "task.dim=0 is not allowed"),
         ("evaluation.workers=0", "evaluation.workers=0 is not allowed"),
+        # An empty root would put state/, data/ and mlflow.db at the filesystem's root.
+        ("paths.root_dir=", "paths.root_dir='' is not allowed: give a folder"),
+        ("paths.data_dir=' '", "paths.data_dir=' ' is not allowed: give a folder"),
     ],
 )
 def test_out_of_range_values_fail_before_any_work(make_cfg, override, message):

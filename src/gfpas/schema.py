@@ -56,6 +56,17 @@ class PathsConfig:
     # The paper's figures, for side-by-side reports (shared/ lies beside the source checkout).
     paper_results: str = "${gfpas.checkout_root:}/../shared/reference/paper_results.yaml"
 
+    def __post_init__(self) -> None:
+        # An empty root (`paths.root_dir=` with nothing after it, or an unset shell variable)
+        # would put state/, data/ and mlflow.db at the filesystem's root (Hydra has made its
+        # run folder, outputs/, by the time this runs).
+        for key in ("root_dir", "state_dir", "data_dir"):
+            if not str(getattr(self, key)).strip():
+                raise ValueError(
+                    f"paths.{key}={getattr(self, key)!r} is not allowed: give a folder, or leave "
+                    f"paths.root_dir out for the checkout (or GFPAS_ROOT)"
+                )
+
 
 @dataclass
 class TrackingConfig:
