@@ -61,9 +61,10 @@ class PathsConfig:
         # would put state/, data/ and mlflow.db at the filesystem's root (Hydra has made its
         # run folder, outputs/, by the time this runs).
         for key in ("root_dir", "state_dir", "data_dir"):
-            if not str(getattr(self, key)).strip():
+            value = getattr(self, key)
+            if not value.strip():
                 raise ValueError(
-                    f"paths.{key}={getattr(self, key)!r} is not allowed: give a folder, or leave "
+                    f"paths.{key}={value!r} is not allowed: give a folder, or leave "
                     f"paths.root_dir out for the checkout (or GFPAS_ROOT)"
                 )
 
