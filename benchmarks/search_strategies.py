@@ -11,7 +11,8 @@ Two tables:
    (conf/optimizer/search.yaml) and for the paper's noise with Adam (optimizer=laplace).
 2. Per strategy, mean ± sd over seeds of the best reward after 25/50/100/200 distinct children
    (the budget unit of every strategy), and the mean number of children each needs to reach
-   random search's best at 200 on the same seed (a seed that never does counts as 201).
+   random search's best at 200 on the same seed (a seed that never does counts as 201), with
+   the standard error of that mean over the seeds.
 
 Seed s runs every strategy with seed s on the surrogate drawn with seed 1000 + s.
 
@@ -217,15 +218,20 @@ def main() -> None:
         f"{args.budget} on the same seed (never: counted as {args.budget + 1})"
     )
     header = " ".join(f"{f'N={n}':>17}" for n in checkpoints)
-    print(f"{'strategy':<13} {header} {f'to random@{args.budget}':>16} {'reached':>8} {'s':>6}")
+    print(
+        f"{'strategy':<13} {header} {f'to random@{args.budget}':>16} {'se':>5} {'reached':>8} "
+        f"{'s':>6}"
+    )
     for strategy, curve in curves.items():
         cells = " ".join(
             f"{curve[:, n - 1].mean():>8.5f} ± {curve[:, n - 1].std():.5f}" for n in checkpoints
         )
         reached = curve >= target[:, None]
         needed = np.where(reached.any(axis=1), reached.argmax(axis=1) + 1, args.budget + 1)
+        # se: the standard error of that mean over the seeds (a seed's count spreads by ~60).
+        se = needed.std(ddof=1) / np.sqrt(len(needed)) if len(needed) > 1 else float("nan")
         print(
-            f"{strategy:<13} {cells} {needed.mean():>16.1f} "
+            f"{strategy:<13} {cells} {needed.mean():>16.1f} {se:>5.1f} "
             f"{f'{reached.any(axis=1).sum()}/{args.seeds}':>8} {seconds[strategy]:>6.1f}"
         )
 

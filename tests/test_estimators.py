@@ -7,7 +7,7 @@ import pytest
 
 from gfpas.es import Estimator, Noise
 from gfpas.es import noise as noise_mod
-from gfpas.es.estimators import centered_ranks, estimate_gradient
+from gfpas.es.estimators import centered_ranks, estimate_gradient, rank_utilities
 
 G = np.linspace(-1.0, 2.0, 10)
 
@@ -102,3 +102,16 @@ def test_rademacher_draws_are_plus_minus_scale():
 def test_centered_ranks_span_minus_half_to_half_in_order():
     ranks = centered_ranks(np.array([3.0, -1.0, 10.0, 0.0]))
     np.testing.assert_allclose(ranks, [1 / 6, -0.5, 0.5, -1 / 6])
+
+
+def test_rank_utilities_pull_only_toward_the_better_half_and_sum_to_zero():
+    # n = 4: raw weights log 3 − log i for the best two, 0 for the rest.
+    utilities = rank_utilities(np.array([3.0, -1.0, 10.0, 0.0]))
+    raw = np.array([np.log(3) - np.log(2), 0.0, np.log(3), 0.0])
+    np.testing.assert_allclose(utilities, raw / raw.sum() - 0.25)
+    assert utilities.sum() == pytest.approx(0.0, abs=1e-12)
+    # Any penalty size gives the same weights: only the order counts.
+    np.testing.assert_array_equal(utilities, rank_utilities(np.array([3.0, -80.0, 10.0, 0.0])))
+    # Tied members share their mean utility.
+    tied = rank_utilities(np.array([5.0, 5.0, 1.0, 0.0]))
+    assert tied[0] == tied[1] == pytest.approx((utilities[2] + utilities[0]) / 2)

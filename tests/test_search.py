@@ -606,9 +606,12 @@ def test_the_controllers_lstm_step_is_torchs():
     np.testing.assert_allclose(c_np, c_torch.view(-1).numpy(), atol=1e-6)
 
 
-def test_centered_ranks_bound_every_members_weight_in_the_update(make_cfg):
-    cfg: OptimizerConfig = OmegaConf.to_object(make_cfg("task=search").optimizer)
-    assert cfg.fitness_shaping is FitnessShaping.centered_rank
+@pytest.mark.parametrize("shaping", [None, "utility"])
+def test_ranks_bound_every_members_weight_in_the_update(make_cfg, shaping):
+    overrides = [] if shaping is None else [f"optimizer.fitness_shaping={shaping}"]
+    cfg: OptimizerConfig = OmegaConf.to_object(make_cfg("task=search", *overrides).optimizer)
+    # The search's default: centred ranks.
+    assert cfg.fitness_shaping is FitnessShaping(shaping or "centered_rank")
     engine = GradientFreeOptimizer(cfg)
     state = engine.init(np.zeros(50, np.float32), seed=0)
     population, state = engine.ask(state)

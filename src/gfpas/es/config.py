@@ -34,6 +34,7 @@ class StepRule(str, Enum):
 class FitnessShaping(str, Enum):
     none = "none"
     centered_rank = "centered_rank"
+    utility = "utility"
 
 
 def _require(condition: bool, key: str, value: object, allowed: str) -> None:

@@ -36,9 +36,30 @@ def centered_ranks(values: np.ndarray) -> np.ndarray:
     return ranks.reshape(values.shape)
 
 
+def rank_utilities(values: np.ndarray) -> np.ndarray:
+    """NES's rank utilities (Wierstra et al. 2014): the i-th best of n members weighs
+    max(0, log(n/2 + 1) − log i), normalised to sum to 1, minus 1/n. Only the better half
+    pulls the update toward itself; the worse half all push alike. Equal values share the
+    mean of their utilities, as with centred ranks."""
+    flat = values.ravel()
+    n = flat.size
+    if n < 2:
+        return np.zeros(values.shape, dtype=np.float64)
+    raw = np.maximum(0.0, np.log(n / 2 + 1) - np.log(np.arange(1, n + 1, dtype=np.float64)))
+    by_rank = raw / raw.sum() - 1.0 / n
+    utilities = np.empty(n, dtype=np.float64)
+    utilities[np.argsort(-flat, kind="stable")] = by_rank
+    _, group, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    if counts.max() > 1:
+        utilities = (np.bincount(group, weights=utilities) / counts)[group]
+    return utilities.reshape(values.shape)
+
+
 def shape_fitness(values: np.ndarray, shaping: FitnessShaping) -> np.ndarray:
     if shaping is FitnessShaping.centered_rank:
         return centered_ranks(values)
+    if shaping is FitnessShaping.utility:
+        return rank_utilities(values)
     return np.asarray(values, dtype=np.float64)
 
 
