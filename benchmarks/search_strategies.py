@@ -46,12 +46,15 @@ from gfpas.tasks.search import decoding_fit, run_strategy
 EVOLUTION_POPULATION = "task.evolution.population=20"
 # Name → overrides of `+experiment=search_small`; es-explore: the ES starting from the best
 # of 20 drawn controllers, restarting from new screens and jumping to a member that found a new
-# best child (gfpas.search.loop.Exploration); es-sample: the ES with sampled decoding; *-all:
+# best child (gfpas.search.loop.Exploration); es-gaussian: the ES with Gaussian perturbations of
+# Laplace(0, 0.005)'s standard deviation (0.005·√2), the paper's Fig. 3b comparison on this
+# benchmark; es-sample: the ES with sampled decoding; *-all:
 # decoding every option of the space (task.trainable_only=false), children that collapse or
 # are over the budget included.
 STRATEGIES = {
     "es": ["task.strategy=es"],
     "es-explore": ["task.strategy=es", "task.screen=20", "task.restarts=true", "task.elitist=true"],
+    "es-gaussian": ["task.strategy=es", "optimizer.noise=gaussian", "optimizer.scale=0.00707"],
     "es-sample": ["task.strategy=es", "task.controller.decoding=sample"],
     "random": ["task.strategy=random"],
     "evolution": ["task.strategy=evolution", EVOLUTION_POPULATION],
