@@ -47,10 +47,10 @@ EVOLUTION_POPULATION = "task.evolution.population=20"
 # Name → overrides of `+experiment=search_small`; es-explore: the ES starting from the best
 # of 20 drawn controllers, restarting from new screens and jumping to a member that found a new
 # best child (gfpas.search.loop.Exploration); es-gaussian: the ES with Gaussian perturbations of
-# Laplace(0, 0.005)'s standard deviation (0.005·√2), the paper's Fig. 3b comparison on this
-# benchmark; es-sample: the ES with sampled decoding; *-all:
-# decoding every option of the space (task.trainable_only=false), children that collapse or
-# are over the budget included.
+# Laplace(0, 0.005)'s standard deviation (0.005·√2, to follow conf/optimizer/search.yaml's
+# scale), the paper's Fig. 3b comparison on this benchmark; es-sample: the ES with sampled
+# decoding; *-all: decoding every option of the space (task.trainable_only=false), children
+# that collapse or are over the budget included.
 STRATEGIES = {
     "es": ["task.strategy=es"],
     "es-explore": ["task.strategy=es", "task.screen=20", "task.restarts=true", "task.elitist=true"],
@@ -200,7 +200,7 @@ def main() -> None:
             ]
             ended = [len(tally.trainings) < args.budget for _, tally in runs]
             during.append(
-                f"{strategy:<10} {len(iterations):>10} {stats[0]:>8.2f} {stats[1]:>8.2f} "
+                f"{strategy:<13} {len(iterations):>10} {stats[0]:>8.2f} {stats[1]:>8.2f} "
                 f"{stats[2]:>8.2f} {sum(ended):>13}"
             )
     print(
@@ -208,7 +208,7 @@ def main() -> None:
         "early': seeds whose ES reached --max-iterations before the budget)"
     )
     print(
-        f"{'strategy':<10} {'iterations':>10} {'differ':>8} {'changed':>8} {'1-2':>8} "
+        f"{'strategy':<13} {'iterations':>10} {'differ':>8} {'changed':>8} {'1-2':>8} "
         f"{'stopped early':>13}"
     )
     print("\n".join(during))
@@ -231,7 +231,8 @@ def main() -> None:
         )
         reached = curve >= target[:, None]
         needed = np.where(reached.any(axis=1), reached.argmax(axis=1) + 1, args.budget + 1)
-        # se: the standard error of that mean over the seeds (a seed's count spreads by ~60).
+        # se: the standard error of that mean over the seeds, from the sample sd (ddof=1: it
+        # estimates the spread of seeds not run); the "± sd" cells describe the seeds run.
         se = needed.std(ddof=1) / np.sqrt(len(needed)) if len(needed) > 1 else float("nan")
         print(
             f"{strategy:<13} {cells} {needed.mean():>16.1f} {se:>5.1f} "

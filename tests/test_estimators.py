@@ -104,7 +104,7 @@ def test_centered_ranks_span_minus_half_to_half_in_order():
     np.testing.assert_allclose(ranks, [1 / 6, -0.5, 0.5, -1 / 6])
 
 
-def test_rank_utilities_pull_only_toward_the_better_half_and_sum_to_zero():
+def test_rank_utilities_weigh_only_the_order_and_sum_to_zero():
     # n = 4: raw weights log 3 − log i for the best two, 0 for the rest.
     utilities = rank_utilities(np.array([3.0, -1.0, 10.0, 0.0]))
     raw = np.array([np.log(3) - np.log(2), 0.0, np.log(3), 0.0])
@@ -112,6 +112,21 @@ def test_rank_utilities_pull_only_toward_the_better_half_and_sum_to_zero():
     assert utilities.sum() == pytest.approx(0.0, abs=1e-12)
     # Any penalty size gives the same weights: only the order counts.
     np.testing.assert_array_equal(utilities, rank_utilities(np.array([3.0, -80.0, 10.0, 0.0])))
-    # Tied members share their mean utility.
+    # Tied members share their mean utility, and the sum stays zero.
     tied = rank_utilities(np.array([5.0, 5.0, 1.0, 0.0]))
     assert tied[0] == tied[1] == pytest.approx((utilities[2] + utilities[0]) / 2)
+    assert tied.sum() == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 16])
+def test_rank_utilities_fall_with_rank_and_the_worse_half_push_alike(n):
+    values = np.random.default_rng(n).permutation(n).astype(float).reshape(-1, 1)
+    utilities = rank_utilities(values)
+    assert utilities.shape == values.shape
+    by_rank = utilities.ravel()[np.argsort(-values.ravel())]
+    assert np.all(np.diff(by_rank) <= 0)
+    assert by_rank.sum() == pytest.approx(0.0, abs=1e-12)
+    if n >= 2:
+        # Raw weights are positive above rank n/2 + 1, zero from there on: −1/n each.
+        np.testing.assert_allclose(by_rank[(n + 1) // 2 :], -1.0 / n)
+        assert by_rank[0] > 0

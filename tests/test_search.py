@@ -610,7 +610,7 @@ def test_the_controllers_lstm_step_is_torchs():
 def test_ranks_bound_every_members_weight_in_the_update(make_cfg, shaping):
     overrides = [] if shaping is None else [f"optimizer.fitness_shaping={shaping}"]
     cfg: OptimizerConfig = OmegaConf.to_object(make_cfg("task=search", *overrides).optimizer)
-    # The search's default: centred ranks.
+    # Without an override, the search's default: centred ranks.
     assert cfg.fitness_shaping is FitnessShaping(shaping or "centered_rank")
     engine = GradientFreeOptimizer(cfg)
     state = engine.init(np.zeros(50, np.float32), seed=0)
@@ -622,7 +622,13 @@ def test_ranks_bound_every_members_weight_in_the_update(make_cfg, shaping):
     values[[0, 3, 6]] = [-80.0, -3.0, -1.2]
     values[[1, 2]] = values[4]
     weights = shape_fitness(values, cfg.fitness_shaping)
-    assert np.abs(weights).max() <= 0.5
+    # Bounded whatever the penalties: ranks in [−0.5, 0.5]; utilities in [−1/n, 1 − 1/n].
+    n = len(values)
+    if cfg.fitness_shaping is FitnessShaping.centered_rank:
+        assert np.abs(weights).max() <= 0.5
+    else:
+        assert weights.min() >= -1.0 / n - 1e-12 and weights.max() <= 1.0 - 1.0 / n
+        np.testing.assert_allclose(weights[[0, 3, 6]], -1.0 / n)  # the penalised members
     assert weights[1] == weights[2] == weights[4]
     # Only the order of the values counts: their ranks instead (no penalty of any size) move
     # the iterate exactly as the values do.

@@ -39,11 +39,12 @@ def centered_ranks(values: np.ndarray) -> np.ndarray:
 def rank_utilities(values: np.ndarray) -> np.ndarray:
     """NES's rank utilities (Wierstra et al. 2014): the i-th best of n members weighs
     max(0, log(n/2 + 1) − log i), normalised to sum to 1, minus 1/n. Only the better half
-    pulls the update toward itself; the worse half all push alike. Equal values share the
-    mean of their utilities, as with centred ranks."""
+    has a raw weight; after the 1/n is taken off, about the best third pull the update
+    toward themselves (5 of 16), and the worse half all push alike with −1/n. Equal values
+    share the mean of their utilities, as with centred ranks."""
     flat = values.ravel()
     n = flat.size
-    if n < 2:
+    if n == 0:  # np.unique's counts would be empty
         return np.zeros(values.shape, dtype=np.float64)
     raw = np.maximum(0.0, np.log(n / 2 + 1) - np.log(np.arange(1, n + 1, dtype=np.float64)))
     by_rank = raw / raw.sum() - 1.0 / n
