@@ -12,7 +12,8 @@ Two tables:
 2. Per strategy, mean ± sd over seeds of the best reward after 25/50/100/200 distinct children
    (the budget unit of every strategy), and the mean number of children each needs to reach
    random search's best at 200 on the same seed (a seed that never does counts as 201), with
-   the standard error of that mean over the seeds.
+   the standard error of that mean over the seeds, and that count's mean difference from
+   random search's own, paired by seed, with its standard error.
 
 Seed s runs every strategy with seed s on the surrogate drawn with seed 1000 + s.
 
@@ -218,26 +219,42 @@ def main() -> None:
         f"\nBest reward after N distinct children, mean ± sd over seeds {seeds.start}-"
         f"{seeds.stop - 1}; "
         f"'to random@{args.budget}': children needed to reach random search's best at "
-        f"{args.budget} on the same seed (never: counted as {args.budget + 1})"
+        f"{args.budget} on the same seed (never: counted as {args.budget + 1}), with se, the "
+        f"standard error of that mean; 'vs random': the mean over seeds of that count minus "
+        f"random search's own on the same seed, ± its standard error (paired, so tighter than "
+        f"two rows' se)"
     )
     header = " ".join(f"{f'N={n}':>17}" for n in checkpoints)
     print(
-        f"{'strategy':<13} {header} {f'to random@{args.budget}':>16} {'se':>5} {'reached':>8} "
-        f"{'s':>6}"
+        f"{'strategy':<13} {header} {f'to random@{args.budget}':>16} {'se':>5} "
+        f"{'vs random':>13} {'reached':>8} {'s':>6}"
     )
+    random_needed = children_to_reach(curves["random"], target, args.budget)
     for strategy, curve in curves.items():
         cells = " ".join(
             f"{curve[:, n - 1].mean():>8.5f} ± {curve[:, n - 1].std():.5f}" for n in checkpoints
         )
-        reached = curve >= target[:, None]
-        needed = np.where(reached.any(axis=1), reached.argmax(axis=1) + 1, args.budget + 1)
-        # se: the standard error of that mean over the seeds, from the sample sd (ddof=1: it
-        # estimates the spread of seeds not run); the "± sd" cells describe the seeds run.
-        se = needed.std(ddof=1) / np.sqrt(len(needed)) if len(needed) > 1 else float("nan")
+        needed = children_to_reach(curve, target, args.budget)
+        paired = needed - random_needed
+        reached = (needed <= args.budget).sum()
         print(
-            f"{strategy:<13} {cells} {needed.mean():>16.1f} {se:>5.1f} "
-            f"{f'{reached.any(axis=1).sum()}/{args.seeds}':>8} {seconds[strategy]:>6.1f}"
+            f"{strategy:<13} {cells} {needed.mean():>16.1f} {standard_error(needed):>5.1f} "
+            f"{f'{paired.mean():+.1f} ± {standard_error(paired):.1f}':>13} "
+            f"{f'{reached}/{args.seeds}':>8} {seconds[strategy]:>6.1f}"
         )
+
+
+def children_to_reach(curve: np.ndarray, target: np.ndarray, budget: int) -> np.ndarray:
+    """Per seed, the children a run needed for its best to reach `target` on that seed
+    (budget + 1 where it never did)."""
+    reached = curve >= target[:, None]
+    return np.where(reached.any(axis=1), reached.argmax(axis=1) + 1, budget + 1)
+
+
+def standard_error(values: np.ndarray) -> float:
+    """The standard error of the mean over seeds, from the sample sd (ddof=1: it estimates the
+    spread of seeds not run; the table's "± sd" cells describe the seeds run)."""
+    return float(values.std(ddof=1) / np.sqrt(len(values))) if len(values) > 1 else float("nan")
 
 
 if __name__ == "__main__":
