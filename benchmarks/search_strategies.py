@@ -221,8 +221,7 @@ def main() -> None:
         f"'to random@{args.budget}': children needed to reach random search's best at "
         f"{args.budget} on the same seed (never: counted as {args.budget + 1}), with se, the "
         f"standard error of that mean; 'vs random': the mean over seeds of that count minus "
-        f"random search's own on the same seed, ± its standard error (paired, so tighter than "
-        f"two rows' se)"
+        f"random search's own on the same seed, ± its standard error (paired by seed)"
     )
     header = " ".join(f"{f'N={n}':>17}" for n in checkpoints)
     print(
