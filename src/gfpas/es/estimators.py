@@ -26,9 +26,7 @@ def centered_ranks(values: np.ndarray) -> np.ndarray:
     ranks = np.empty(flat.size, dtype=np.float64)
     order = np.argsort(flat, kind="stable")
     ranks[order] = np.arange(flat.size, dtype=np.float64)
-    _, group, counts = np.unique(flat, return_inverse=True, return_counts=True)
-    if counts.max() > 1:
-        ranks = (np.bincount(group, weights=ranks) / counts)[group]
+    ranks = _shared_by_ties(flat, ranks)
     if flat.size > 1:
         ranks = ranks / (flat.size - 1) - 0.5
     else:
@@ -44,16 +42,22 @@ def rank_utilities(values: np.ndarray) -> np.ndarray:
     share the mean of their utilities, as with centred ranks."""
     flat = values.ravel()
     n = flat.size
-    if n == 0:  # np.unique's counts would be empty
+    if n == 0:  # no members: nothing to weigh (np.unique's counts would be empty)
         return np.zeros(values.shape, dtype=np.float64)
     raw = np.maximum(0.0, np.log(n / 2 + 1) - np.log(np.arange(1, n + 1, dtype=np.float64)))
     by_rank = raw / raw.sum() - 1.0 / n
     utilities = np.empty(n, dtype=np.float64)
     utilities[np.argsort(-flat, kind="stable")] = by_rank
+    return _shared_by_ties(flat, utilities).reshape(values.shape)
+
+
+def _shared_by_ties(flat: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """`weights` with each group of equal `flat` values given the group's mean weight, so
+    members that scored the same (often the same child) pull the update neither way."""
     _, group, counts = np.unique(flat, return_inverse=True, return_counts=True)
     if counts.max() > 1:
-        utilities = (np.bincount(group, weights=utilities) / counts)[group]
-    return utilities.reshape(values.shape)
+        return (np.bincount(group, weights=weights) / counts)[group]
+    return weights
 
 
 def shape_fitness(values: np.ndarray, shaping: FitnessShaping) -> np.ndarray:
