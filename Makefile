@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 TORCH_VERSION := 2.13.0
 PRESET ?= quick
 NETWORKS ?= searched
-# Seeds of the comparison of search strategies; empty: the preset's (smoke 2, quick 1, paper 3).
+# Seeds of the comparison of search strategies; empty: the preset's (smoke 2, quick 3, paper 3).
 SEARCH_SEEDS ?=
 export SDL_VIDEODRIVER ?= offscreen
 
