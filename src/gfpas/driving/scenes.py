@@ -28,11 +28,12 @@ def clear_traffic(env: DriveEnv, keep: int = 0) -> None:
         env.road.invalidate()
 
 
-def stalled_car_frame(
+def stalled_car_env(
     domain: DomainConfig, condition: str, gap_m: float = 18.0, seed: int = 0
-) -> np.ndarray:
-    """The ego camera at highway speed with a stopped car `gap_m` ahead in its lane: a scene
-    where braking is right (the paper's Table 5 used a pedestrian crossing on a green light)."""
+) -> DriveEnv:
+    """The ego at highway speed with a stopped car `gap_m` ahead in its lane, under
+    `condition`: a scene where braking is right (the paper's Table 5 used a pedestrian
+    crossing on a green light)."""
     env = DriveEnv(
         DomainConfig(**{**vars(domain), "roads": ["highway"], "conditions": [condition]})
     )
@@ -44,4 +45,11 @@ def stalled_car_frame(
     stalled = env.road.vehicles[1]
     place(env, stalled, ego.lane_index, s + gap_m, speed=0.0)
     stalled.target_speed = 0.0
-    return env._observe()
+    return env
+
+
+def stalled_car_frame(
+    domain: DomainConfig, condition: str, gap_m: float = 18.0, seed: int = 0
+) -> np.ndarray:
+    """The ego camera's frame of :func:`stalled_car_env`'s scene."""
+    return stalled_car_env(domain, condition, gap_m, seed)._observe()
