@@ -457,6 +457,39 @@ def test_layer_relative_perturbations_scale_with_each_layers_weights():
     assert np.sqrt(np.mean(moved[:first] ** 2)) > 5 * np.sqrt(np.mean(moved[first:] ** 2))
 
 
+@pytest.mark.parametrize("perturbation", list(Perturbation))
+def test_last_layers_moves_only_the_weights_of_the_policys_last_layers(perturbation):
+    family = tiny_family()
+    layers = family.layers()
+    named = list(family.model.named_parameters())
+    assert layers == list(dict.fromkeys(name.rpartition(".")[0] for name, _ in named))
+    everything = Parameterisation.of(family, perturbation)
+    last_two = Parameterisation.of(family, perturbation, last_layers=2)
+    z = np.random.default_rng(0).laplace(0, 0.05, family.dim).astype(np.float32)
+    moved = last_two.weights(z) - last_two.origin
+    offset = 0
+    for name, p in named:
+        piece = slice(offset, offset + p.numel())
+        offset += p.numel()
+        if name.rpartition(".")[0] in layers[-2:]:
+            # The adapted layers move exactly as they would with every layer adapted.
+            assert np.allclose(moved[piece], (everything.weights(z) - everything.origin)[piece])
+            assert np.abs(moved[piece]).max() > 0, name
+        else:
+            assert not moved[piece].any(), name
+    every_layer = Parameterisation.of(family, perturbation, last_layers=len(layers))
+    assert np.array_equal(every_layer.scale, everything.scale)
+    with pytest.raises(
+        ValueError, match=rf"task\.last_layers={len(layers) + 1} .* {len(layers)} layers"
+    ):
+        Parameterisation.of(family, perturbation, last_layers=len(layers) + 1)
+
+
+def test_last_layers_is_checked_at_composition(make_cfg):
+    with pytest.raises(ValueError, match=r"task\.last_layers=0 is not allowed"):
+        schema.validate(make_cfg(*ADAPT, "task.last_layers=0"))
+
+
 def test_pairs_share_their_episodes_and_domains_are_interleaved():
     jobs = episode_jobs(7, ("source", "target"), 2)
     assert [j.domain for j in jobs] == ["source", "target", "source", "target"]

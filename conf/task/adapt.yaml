@@ -13,6 +13,9 @@ reward_on: [target]
 episodes_per_member: 1
 centre_episodes: ${preset.adapt_centre_episodes}
 perturbation: layer_relative
+# null: every layer adapted (the paper). N: only the policy's last N layers; the rest keep the
+# starting weights (a smaller search for the same episodes: docs/adaptation.md).
+last_layers: null
 # null: optimizer.scale as configured. A percentage (e.g. 3.5): the noise scale is calibrated
 # at the start so perturbed copies of the starting policy move its actions by that share of
 # their range (the same layer-relative scale moves large's actions 2-5x less than bojarski's).

@@ -69,6 +69,25 @@ class PolicyFamily:
         """The model's own weights as a float32 vector (the optimizer's iterate)."""
         return torch.cat([p.detach().flatten() for p in self.model.parameters()]).numpy()
 
+    def layers(self) -> list[str]:
+        """The policy's layers, input to output: the modules that hold parameters."""
+        return list(dict.fromkeys(name.rpartition(".")[0] for name in self._names))
+
+    def in_last_layers(self, count: int) -> np.ndarray:
+        """Per weight: whether it belongs to one of the last `count` layers."""
+        layers = self.layers()
+        if count > len(layers):
+            raise ValueError(
+                f"task.last_layers={count} is not allowed: the policy has {len(layers)} layers"
+            )
+        last = set(layers[-count:])
+        return np.concatenate(
+            [
+                np.full(size, name.rpartition(".")[0] in last)
+                for name, size in zip(self._names, self._sizes, strict=True)
+            ]
+        )
+
     def layer_scales(self, floor: float = 1e-3) -> np.ndarray:
         """Per-weight scale: the RMS of the weight tensor of the layer each weight belongs to
         (a bias shares its layer's), floored so a layer of zeros still gets perturbed."""
@@ -119,11 +138,21 @@ class Parameterisation:
     scale: np.ndarray
 
     @classmethod
-    def of(cls, family: PolicyFamily, perturbation: Perturbation) -> Parameterisation:
+    def of(
+        cls, family: PolicyFamily, perturbation: Perturbation, last_layers: int | None = None
+    ) -> Parameterisation:
+        """`last_layers` N: a zero scale on every weight outside the last N layers, so they
+        keep their starting values. The optimizer still draws noise for them, but the
+        rewards do not depend on it, so its estimate for the adapted weights is that of an
+        optimizer over those weights alone."""
         origin = family.flat()
         if perturbation is Perturbation.absolute:
-            return cls(origin, np.ones_like(origin))
-        return cls(origin, family.layer_scales())
+            scale = np.ones_like(origin)
+        else:
+            scale = family.layer_scales()
+        if last_layers is not None:
+            scale = np.where(family.in_last_layers(last_layers), scale, 0).astype(np.float32)
+        return cls(origin, scale)
 
     def weights(self, z: np.ndarray) -> np.ndarray:
         """Weights of one iterate (dim,) or of a population (P, dim)."""

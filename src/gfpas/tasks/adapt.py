@@ -103,7 +103,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     model = initial_policy(cfg)
     # The population's batched forward passes run on `device`; the rest of adaptation on the CPU.
     family = PolicyFamily(model, torch_device(cfg.device.value))
-    parameterisation = Parameterisation.of(family, task.perturbation)
+    parameterisation = Parameterisation.of(family, task.perturbation, task.last_layers)
     theta0 = parameterisation.origin
     domains = {
         name: as_domain(

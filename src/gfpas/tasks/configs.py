@@ -326,6 +326,9 @@ class AdaptTaskConfig:
     # layer_relative: noise in units of each layer's weight RMS; absolute: the paper's raw
     # noise on every weight (with optimizer=laplace: Laplace(0, 0.07)).
     perturbation: Perturbation = Perturbation.layer_relative
+    # null: every layer is adapted (the paper). N: only the policy's last N layers (each a
+    # weight tensor and its bias); the others keep their starting weights.
+    last_layers: int | None = None
     # null: the noise scale is optimizer.scale. A percentage: the scale is chosen at the start
     # so that perturbed copies of the starting policy move its actions by this share of their
     # range on average, measured on `calibration_frames` validation frames (adapt/calibration.py).
@@ -363,6 +366,10 @@ class AdaptTaskConfig:
             raise ValueError(
                 f"task.action_change_pct={self.action_change_pct!r} is not allowed: null or a "
                 "percentage in (0, 100)"
+            )
+        if self.last_layers is not None and self.last_layers < 1:
+            raise ValueError(
+                f"task.last_layers={self.last_layers!r} is not allowed: null (every layer) or >= 1"
             )
         if self.calibration_frames < 1:
             raise ValueError(
