@@ -42,6 +42,7 @@ from gfpas.models.cloning import BehaviouralCloning
 from gfpas.models.closed_loop import drive_policy
 from gfpas.models.data import DemoDataModule
 from gfpas.tasks import run_task
+from gfpas.tasks.adapt import initial_policy
 
 ADAPT = [
     "task=adapt",
@@ -618,6 +619,7 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
     # The adapted policy is a checkpoint that loads like a BC one (task=evaluate drives it).
     adapted = BehaviouralCloning.load_from_checkpoint(result["policy"], weights_only=True)
     assert sum(p.numel() for p in adapted.parameters()) == metrics["adapt/params"]
+    assert metrics["adapt/adapted_params"] == metrics["adapt/params"]  # every layer
     history = store.get_metric_history(run.info.run_id, "adapt_episode/reward_pct")
     assert [m.value for m in sorted(history, key=lambda m: m.step)] == pytest.approx(
         life["episode_rewards"]
@@ -654,6 +656,22 @@ def test_random_init_needs_no_behavioural_cloning(make_cfg, tmp_path):
     result = run_task(make_cfg(*ADAPT, "task.init=random", "tracking.enabled=false"))
     assert result["adapt/total_episodes"] == ADAPT_EPISODES
     assert not (tmp_path / "state" / "bc").exists()
+
+
+def test_an_adaptation_of_the_last_layer_leaves_the_others_as_they_started(make_cfg):
+    cfg = make_cfg(*ADAPT, "task.init=random", "task.last_layers=1", "tracking.enabled=false")
+    result = run_task(cfg)
+    start = PolicyFamily(initial_policy(cfg))
+    adapted = BehaviouralCloning.load_from_checkpoint(result["policy"], weights_only=True)
+    last = start.layers()[-1]
+    moved = {
+        name: not torch.equal(p, dict(start.model.named_parameters())[name])
+        for name, p in adapted.named_parameters()
+    }
+    assert moved == {name: name.startswith(f"{last}.") for name in moved}
+    assert result["adapt/adapted_params"] == sum(
+        p.numel() for name, p in adapted.named_parameters() if name.startswith(f"{last}.")
+    )
 
 
 def test_a_killed_adaptation_resumes_with_exact_counters(make_cfg, monkeypatch, tmp_path):

@@ -206,6 +206,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         save_policy(policy, state_dir / ADAPTED_POLICY)
         log_policy(policy, registered_policy_name(cfg), version_tags(cfg))
         metrics = _final_metrics(lifetime, state.wall_time_s, plan, before, after, theta0.size)
+        metrics["adapt/adapted_params"] = int(np.count_nonzero(parameterisation.scale))
         log_metrics(metrics)
     log.info(
         "adapt %s (%s, %s): converged=%s, %d crashes and %d lane violations in %d episodes; "

@@ -127,6 +127,8 @@ METRICS: dict[str, str] = {
     "adapt_episode/reward_pct": "Reward % of each episode, in the order driven (paper Fig. 4).",
     # task=adapt, once at the end.
     "adapt/params": "Parameters of the adapted policy (the optimizer's dimension).",
+    "adapt/adapted_params": "Of those, the ones adaptation changes: all, or those of the "
+    "last task.last_layers layers.",
     "adapt/noise_scale": "The optimizer's noise scale the run used: optimizer.scale, or the "
     "scale task.action_change_pct calibrated.",
     "adapt/start_action_change_pct": "Mean |Δaction| of the starting policy's perturbed copies "
