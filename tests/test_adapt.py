@@ -382,6 +382,36 @@ def test_the_paired_safeguard_judges_a_step_on_fresh_episodes_not_the_fixed_ones
     assert life.undone_steps == 0 and all(r.paired_margin_pct > 0 for r in drives[1:])
 
 
+@pytest.mark.parametrize("compare", ["paired", "fixed"])
+def test_a_margin_keeps_only_a_step_that_gains_at_least_the_margin(tmp_path, compare):
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+
+    def first_drive_after_a_step(margin):
+        # Every step drives better, on fixed and on fresh episodes alike.
+        guard = SafeguardConfig(compare=compare, margin=margin)
+        plan = AdaptPlan(("target",), 1, 2, 1, ConvergenceConfig(), True, guard)
+        records = []
+        adapt(
+            optimizer,
+            5,
+            SplitBackend(fixed_gain=100.0, fresh_gain=100.0),
+            plan,
+            0,
+            Checkpointer(tmp_path / f"{margin}"),
+            observe=records.append,
+        )
+        start, after = [r for r in records if isinstance(r, CentreDriven)]
+        gain = (
+            after.paired_margin_pct if compare == "paired" else after.reward_pct - start.reward_pct
+        )
+        return gain, after.undone
+
+    gain, undone = first_drive_after_a_step(0.0)
+    assert gain > 0 and not undone
+    assert first_drive_after_a_step(gain * 0.9) == (pytest.approx(gain), False)
+    assert first_drive_after_a_step(gain * 1.1) == (pytest.approx(gain), True)
+
+
 def test_a_step_the_paired_safeguard_takes_back_does_not_converge(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
     # Each step drives the fixed episodes far above the convergence level, and fresh ones worse.
@@ -427,6 +457,10 @@ def test_a_bad_safeguard_value_names_the_key():
         SafeguardConfig(shrink=0)
     with pytest.raises(ValueError, match=r"task\.safeguard\.tolerance=-1"):
         SafeguardConfig(tolerance=-1)
+    with pytest.raises(ValueError, match=r"task\.safeguard\.margin=-1"):
+        SafeguardConfig(margin=-1)
+    with pytest.raises(ValueError, match=r"task\.safeguard\.margin=3 with tolerance=1 .*one of"):
+        SafeguardConfig(margin=3, tolerance=1)
     with pytest.raises(ValueError, match=r"task\.safeguard\.grow=0\.5 .*>= 1"):
         SafeguardConfig(grow=0.5)
     with pytest.raises(ValueError, match=r"task\.safeguard\.compare='best' .*'fixed', 'paired'"):

@@ -34,6 +34,9 @@ stop_at_convergence: true
 safeguard:
   enabled: true
   tolerance: 0.0
+  # > 0: a step is kept only when the centre drives at least this many points better (the
+  # other side of the same threshold as `tolerance`; one of the two must be 0).
+  margin: 0.0
   shrink: 0.5
   # After a step kept: step size × grow, up to the schedule's (1: it only shrinks).
   grow: 1.0

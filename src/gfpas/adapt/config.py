@@ -45,7 +45,8 @@ class SafeguardConfig:
     """Steps that make the centre worse are taken back.
 
     At the top of each iteration, after the centre has driven its fixed episodes, the step
-    that made it is judged. When the centre drove worse by more than `tolerance` reward points,
+    that made it is judged. When the centre drove worse by more than `tolerance` reward points
+    (or, with a `margin`, better by less than `margin` points: a step must clear it to stay),
     the loop goes back to the last centre it kept (with Adam, its moments as they were then)
     and multiplies the step size by `shrink`, so the next step is shorter and along new
     directions. The episodes of a step taken back still count in the lifetime, and its
@@ -67,6 +68,7 @@ class SafeguardConfig:
 
     enabled: bool = True
     tolerance: float = 0.0
+    margin: float = 0.0
     shrink: float = 0.5
     grow: float = 1.0
     compare: Comparison = Comparison.paired
@@ -75,6 +77,13 @@ class SafeguardConfig:
         if self.tolerance < 0:
             raise ValueError(
                 f"task.safeguard.tolerance={self.tolerance!r} is not allowed: must be >= 0"
+            )
+        if self.margin < 0:
+            raise ValueError(f"task.safeguard.margin={self.margin!r} is not allowed: must be >= 0")
+        if self.margin > 0 and self.tolerance > 0:
+            raise ValueError(
+                f"task.safeguard.margin={self.margin!r} with tolerance={self.tolerance!r} is not "
+                "allowed: they set one threshold from either side, so one of them must be 0"
             )
         if not 0 < self.shrink <= 1:
             raise ValueError(f"task.safeguard.shrink={self.shrink!r} is not allowed: in (0, 1]")

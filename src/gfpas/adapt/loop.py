@@ -282,12 +282,15 @@ class _AdaptHooks(es_loop.Hooks):
         """fixed: below the best kept on the fixed episodes. paired: below the centre kept
         last, both driving this iteration's fresh episodes (counted in the lifetime)."""
         guard = self.plan.safeguard
+        # What the centre must drive better than its comparison by to be kept (negative: how
+        # much worse it may drive).
+        threshold = guard.margin - guard.tolerance
         if guard.compare is Comparison.fixed:
-            return self.centre_reward < max(self.lifetime.kept_rewards) - guard.tolerance
+            return self.centre_reward < max(self.lifetime.kept_rewards) + threshold
         plan = self.plan
         jobs = paired_jobs(self.seed, state.iteration, plan.reward_on, plan.centre_episodes)
         self.paired_margin = self._drive(state.theta, jobs) - self._drive(self.kept["theta"], jobs)
-        return self.paired_margin < -guard.tolerance
+        return self.paired_margin < threshold
 
     def after_step(self, state, info, evaluated, previous) -> bool:
         first = len(self.lifetime.episode_rewards)
