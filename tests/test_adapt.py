@@ -50,6 +50,9 @@ ADAPT = [
     "model=tiny",
     "optimizer.population=2",
     "task.stop_at_convergence=false",
+    # The plain safeguard: at smoke sizes the default margin can take back every step, and these
+    # tests check what a kept one changes.
+    "task.safeguard.margin=0",
 ]
 # smoke: 2 iterations of 2 pairs (4 members, 1 episode each); 1 centre episode at each of
 # the 3 centre evaluations (before each update and after the last); and at the 2 after the

@@ -35,9 +35,12 @@ safeguard:
   enabled: true
   tolerance: 0.0
   # > 0: a step is kept only when the centre drives at least this many points better (the
-  # other side of the same threshold as `tolerance`; one of the two must be 0).
-  margin: 0.0
-  shrink: 0.5
+  # other side of the same threshold as `tolerance`; one of the two must be 0). With a margin
+  # most steps are taken back, so they are tried again at full length (shrink 1) along new
+  # directions. Measured at quick over 3 seeds (docs/adaptation.md); 0 and 0.5: the plain
+  # safeguard of the quick report.
+  margin: 3.0
+  shrink: 1.0
   # After a step kept: step size × grow, up to the schedule's (1: it only shrinks).
   grow: 1.0
   # paired: "worse" than the centre kept last, both driven on the same fresh episodes each
