@@ -30,6 +30,9 @@ def domain_config(name: str, preset: str) -> DomainConfig:
     """The domain `name` (source, target, ...) as task=adapt composes it at `preset`."""
     with initialize_config_dir(config_dir=str(gfpas.app.CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=["task=adapt", f"preset={preset}"])
+    domains = [key for key in cfg.task.bc.data if key in ("source", "target", "target_visual")]
+    if name not in domains:
+        raise SystemExit(f"--domain={name!r} is not allowed: one of {domains}")
     return as_domain(OmegaConf.to_container(cfg.task.bc.data[name], resolve=True))
 
 

@@ -66,6 +66,8 @@ class SafeguardConfig:
       its kept centres improved little on held-out episodes (docs/adaptation.md).
     """
 
+    # The plain safeguard's values; task=adapt's own defaults (conf/task/adapt.yaml) are
+    # margin 3 and shrink 1, measured in docs/adaptation.md.
     enabled: bool = True
     tolerance: float = 0.0
     margin: float = 0.0

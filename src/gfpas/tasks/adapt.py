@@ -205,8 +205,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         policy = family.load(adapted)
         save_policy(policy, state_dir / ADAPTED_POLICY)
         log_policy(policy, registered_policy_name(cfg), version_tags(cfg))
-        metrics = _final_metrics(lifetime, state.wall_time_s, plan, before, after, theta0.size)
-        metrics["adapt/adapted_params"] = int(np.count_nonzero(parameterisation.scale))
+        metrics = _final_metrics(lifetime, state.wall_time_s, plan, before, after, parameterisation)
         log_metrics(metrics)
     log.info(
         "adapt %s (%s, %s): converged=%s, %d crashes and %d lane violations in %d episodes; "
@@ -297,12 +296,13 @@ def _final_metrics(
     plan: AdaptPlan,
     before: dict,
     after: dict,
-    params: int,
+    parameterisation: Parameterisation,
 ) -> dict[str, float]:
     counters = lifetime.counters
     at = lifetime.at_convergence
     metrics = {
-        "adapt/params": params,
+        "adapt/params": parameterisation.origin.size,
+        "adapt/adapted_params": int(np.count_nonzero(parameterisation.scale)),
         "adapt/converged": float(at is not None),
         "adapt/final_averaged_reward_pct": averaged_reward(
             lifetime.episode_rewards, plan.convergence.window
