@@ -38,7 +38,7 @@ safeguard:
   # other side of the same threshold as `tolerance`; one of the two must be 0). With a margin
   # most steps are taken back, so they are tried again at full length (shrink 1) along new
   # directions. Measured at quick over 3 seeds (docs/adaptation.md); 0 and 0.5: the plain
-  # safeguard of the quick report.
+  # safeguard of the quick report before adccbb6.
   margin: 3.0
   shrink: 1.0
   # After a step kept: step size × grow, up to the schedule's (1: it only shrinks).
