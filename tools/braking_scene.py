@@ -24,22 +24,21 @@ from gfpas.driving.domains import DomainConfig
 from gfpas.driving.env import as_domain
 from gfpas.driving.scenes import stalled_car_env
 from gfpas.models.cloning import load_policy_checkpoint
+from gfpas.tasks.configs import REWARD_DOMAINS
 
 
 def domain_config(name: str, preset: str) -> DomainConfig:
-    """The domain `name` (source, target, ...) as task=adapt composes it at `preset`."""
+    """The domain `name` (source or target) as task=adapt composes it at `preset`."""
     with initialize_config_dir(config_dir=str(gfpas.app.CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=["task=adapt", f"preset={preset}"])
-    domains = [key for key in cfg.task.bc.data if key in ("source", "target", "target_visual")]
-    if name not in domains:
-        raise SystemExit(f"--domain={name!r} is not allowed: one of {domains}")
     return as_domain(OmegaConf.to_container(cfg.task.bc.data[name], resolve=True))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("checkpoint", type=Path, help="a BehaviouralCloning checkpoint")
-    parser.add_argument("--domain", default="target")
+    # The domains task=adapt's demonstrations describe; argparse names them for any other.
+    parser.add_argument("--domain", default="target", choices=REWARD_DOMAINS)
     parser.add_argument("--preset", default="quick")
     parser.add_argument("--gaps", default="8,12,18,30,50", help="metres, comma-separated")
     args = parser.parse_args()
