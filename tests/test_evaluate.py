@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import mlflow
@@ -73,6 +74,38 @@ def test_evaluates_bc_checkpoint_logs_consistent_metrics_and_a_gif(make_cfg, sto
     for name in NAMES:
         assert metrics[f"evaluate/{name}"] == pytest.approx(again.metrics[name])
         assert result[f"evaluate/{name}"] == pytest.approx(again.metrics[name])
+
+    # Per road and per condition: each group's episodes add up to the totals, and each group's
+    # figures follow from its own episodes.
+    for key in ("road", "condition"):
+        values = {getattr(episode, key) for episode in episodes}
+        prefix = f"evaluate/by_{key}/"
+        logged = {name[len(prefix) :].split("/")[0] for name in metrics if name.startswith(prefix)}
+        assert logged == values
+        for value in values:
+            group = [episode for episode in episodes if getattr(episode, key) == value]
+            at = f"{prefix}{value}/"
+            assert metrics[at + "episodes"] == len(group)
+            free = sum(not episode.crashed for episode in group)
+            assert metrics[at + "crash_free_pct"] == pytest.approx(100 * free / len(group))
+            assert metrics[at + "reward_pct"] == pytest.approx(
+                np.mean([episode.reward_pct for episode in group])
+            )
+            assert metrics[at + "collisions"] + metrics[at + "off_road"] == len(group) - free
+        assert sum(metrics[f"{prefix}{value}/episodes"] for value in values) == 3
+
+    # ... and every episode as a row of the run's episodes.csv.
+    local_csv = store.download_artifacts(run.info.run_id, "episodes.csv", str(tmp_path))
+    with open(local_csv, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(row["seed"]) for row in rows] == [episode.seed for episode in episodes]
+    for row, episode in zip(rows, episodes, strict=True):
+        assert (row["road"], row["condition"]) == (episode.road, episode.condition)
+        assert int(row["crashed"]) == episode.crashed
+        assert int(row["collision"]) + int(row["off_road"]) == int(episode.crashed)
+        assert float(row["reward_pct"]) == pytest.approx(episode.reward_pct)
+        assert int(row["steps"]) == episode.counters.steps
+    assert Path(result["episodes_csv"]).exists()
 
     # The recorded frames: what the policy saw, one per step of the first episode.
     (frames,) = again.frames

@@ -193,6 +193,11 @@ def test_flatten_uses_dotted_keys_and_bounds_length():
 def test_unregistered_metric_names_are_refused():
     with pytest.raises(KeyError, match=r"not in gfpas\.tracking\.metrics\.METRICS"):
         log_metrics({"es/made_up": 1.0})
+    # A <placeholder> entry stands for one segment of the name, and only its own metrics.
+    log_metrics({"evaluate/by_road/rural/crash_free_pct": 90.0})
+    for name in ("evaluate/by_road/rural/made_up", "evaluate/by_road/a/b/crash_free_pct"):
+        with pytest.raises(KeyError, match=name):
+            log_metrics({name: 1.0})
 
 
 def test_metrics_doc_is_generated_from_the_registry():

@@ -29,6 +29,52 @@ class DriveResult:
     frames: list[list[np.ndarray]] = field(default_factory=list)
 
 
+# The per-episode table task=evaluate logs (episodes.csv), one row per episode.
+EPISODE_COLUMNS = (
+    "episode", "seed", "road", "condition", "reward_pct", "crashed", "collision", "off_road",
+    "lane_violations", "km", "steps",
+)  # fmt: skip
+
+
+def episode_rows(episodes: list[Episode]) -> list[dict[str, object]]:
+    """Each driven episode as a row of EPISODE_COLUMNS: where it was, how it ended."""
+    return [
+        {
+            "episode": k,
+            "seed": episode.seed,
+            "road": episode.road,
+            "condition": episode.condition,
+            "reward_pct": episode.reward_pct,
+            "crashed": int(episode.crashed),
+            "collision": episode.counters.collisions,
+            "off_road": episode.counters.off_road,
+            "lane_violations": episode.counters.lane_violations,
+            "km": episode.counters.km,
+            "steps": episode.counters.steps,
+        }
+        for k, episode in enumerate(episodes)
+    ]
+
+
+def breakdown(episodes: list[Episode], by: str) -> dict[str, dict[str, float]]:
+    """The episodes grouped by `by` ("road" or "condition"): per group its episodes,
+    crash-free %, mean reward % and its crashes split into collisions and exits off the road.
+    Where a policy crashes (a road, a weather) is what a mean over the domain hides."""
+    groups: dict[str, list[Episode]] = {}
+    for episode in episodes:
+        groups.setdefault(getattr(episode, by), []).append(episode)
+    return {
+        name: {
+            "episodes": len(group),
+            "crash_free_pct": 100.0 * sum(not e.crashed for e in group) / len(group),
+            "reward_pct": float(np.mean([e.reward_pct for e in group])),
+            "collisions": sum(e.counters.collisions for e in group),
+            "off_road": sum(e.counters.off_road for e in group),
+        }
+        for name, group in sorted(groups.items())
+    }
+
+
 def network_policy(model: BehaviouralCloning) -> Policy:
     """The network as a driving policy (eval mode, no gradients)."""
     model.eval()

@@ -4,8 +4,10 @@ The policy is by default the behavioural cloning of `model` that `task.bc` descr
 first if it has not finished), or `task.policy`: a BehaviouralCloning checkpoint (a BC
 `last.ckpt`, an adapted `policy.ckpt`) or a policy logged to MLflow (`runs:/<run id>/policy`,
 `models:/<registered name>/<version>`). Reward %, crash-free %,
-crashes/km and lane violations/km go to MLflow, and the first `task.gif_episodes` episodes,
-as the policy saw them, go to the run as GIFs under `episodes/`.
+crashes/km and lane violations/km go to MLflow, the same per road and per condition
+(`evaluate/by_road/<road>/...`, `evaluate/by_condition/<condition>/...`, each group's crashes
+split into collisions and exits off the road), every episode as a row of `episodes.csv`, and
+the first `task.gif_episodes` episodes, as the policy saw them, as GIFs under `episodes/`.
 
     python -m gfpas task=evaluate model=bojarski domain=target task.episodes=50
     python -m gfpas task=evaluate domain=target task.policy=state/adapt/<hash>/policy.ckpt
@@ -17,6 +19,8 @@ numbers are comparable across policies, and with `bc/eval_*`.
 
 from __future__ import annotations
 
+import csv
+import io
 import logging
 import tempfile
 from pathlib import Path
@@ -29,8 +33,9 @@ from omegaconf import DictConfig, OmegaConf
 from PIL import Image
 
 from gfpas import trained
+from gfpas.atomic import atomic_write_text
 from gfpas.models.cloning import BehaviouralCloning, load_policy_checkpoint
-from gfpas.models.closed_loop import drive_policy
+from gfpas.models.closed_loop import EPISODE_COLUMNS, breakdown, drive_policy, episode_rows
 from gfpas.schema import model_spec
 from gfpas.tracking import tags as tag_names
 from gfpas.tracking.logged import MODEL_URI_SCHEMES, is_model_uri, load_policy
@@ -39,8 +44,22 @@ from gfpas.tracking.run import tracked_run, tracking_uri
 
 log = logging.getLogger(__name__)
 
-# Where the MLflow run keeps the recorded episodes.
+# Where the MLflow run keeps the recorded episodes, and the table of every episode driven.
 GIF_ARTIFACT_DIR = "episodes"
+EPISODES_CSV = "episodes.csv"
+# The groups of evaluate/by_<key>/<value>/<metric>.
+BREAKDOWN_KEYS = ("road", "condition")
+
+
+def write_episodes_csv(rows: list[dict[str, object]], path: Path) -> Path:
+    """One row per episode (EPISODE_COLUMNS), for a spreadsheet or pandas."""
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=EPISODE_COLUMNS)
+    writer.writeheader()
+    writer.writerows(rows)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, text.getvalue())
+    return path
 
 
 def write_gif(frames: list[np.ndarray], path: Path, fps: int) -> Path:
@@ -121,10 +140,17 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     ) as run_id:
         result = drive_policy(model, domain, task.episodes, cfg.seed, record=task.gif_episodes)
         metrics = {f"evaluate/{k}": v for k, v in result.metrics.items()}
+        groups = {key: breakdown(result.episodes, key) for key in BREAKDOWN_KEYS}
+        for key, by_value in groups.items():
+            for value, group in by_value.items():
+                metrics.update({f"evaluate/by_{key}/{value}/{k}": v for k, v in group.items()})
         log_metrics(metrics)
+        out = output_dir(cfg)
+        table = write_episodes_csv(episode_rows(result.episodes), out / EPISODES_CSV)
+        if run_id is not None:
+            mlflow.log_artifact(str(table))
         gifs = []
         if result.frames:
-            out = output_dir(cfg)
             for k, frames in enumerate(result.frames):
                 gif = write_gif(frames, out / f"episode-{k:03d}.gif", task.gif_fps)
                 if run_id is not None:
@@ -145,10 +171,21 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         result.metrics["reward_pct_std"],
         f"; GIF {gifs[0]}" if gifs else "",
     )
+    for road, group in groups["road"].items():
+        log.info(
+            "  %s: %d of %d episodes crashed (%d collisions, %d off the road), reward %.1f%%",
+            road,
+            group["collisions"] + group["off_road"],
+            group["episodes"],
+            group["collisions"],
+            group["off_road"],
+            group["reward_pct"],
+        )
     return {
         "run_id": run_id,
         **metrics,
         "policy": policy,
         "gif": gifs[0] if gifs else None,
         "gifs": gifs,
+        "episodes_csv": str(table),
     }

@@ -3,6 +3,7 @@ from this table: `python -m gfpas.tracking.metrics > docs/metrics.md`)."""
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 
 import mlflow
@@ -64,6 +65,19 @@ METRICS: dict[str, str] = {
     "evaluate/reward_pct": "Mean episode reward in % of the maximum (2 a step over the time "
     "limit).",
     "evaluate/reward_pct_std": "Standard deviation of the episode reward % across the episodes.",
+    # The same episodes grouped by road, and by condition (a name per group: <road> is e.g.
+    # rural, <condition> e.g. fog_day); episodes.csv has every episode.
+    "evaluate/by_road/<road>/episodes": "Episodes driven on that road.",
+    "evaluate/by_road/<road>/crash_free_pct": "Percent of them that ended without a crash.",
+    "evaluate/by_road/<road>/reward_pct": "Their mean episode reward in % of the maximum.",
+    "evaluate/by_road/<road>/collisions": "Their crashes that were collisions with a car.",
+    "evaluate/by_road/<road>/off_road": "Their crashes that were exits off the road.",
+    "evaluate/by_condition/<condition>/episodes": "Episodes driven in that weather and light.",
+    "evaluate/by_condition/<condition>/crash_free_pct": "Percent of them without a crash.",
+    "evaluate/by_condition/<condition>/reward_pct": "Their mean episode reward in % of the "
+    "maximum.",
+    "evaluate/by_condition/<condition>/collisions": "Their crashes that were collisions.",
+    "evaluate/by_condition/<condition>/off_road": "Their crashes that were exits off the road.",
     # task=search, per iteration (es: controller iteration; random: one draw per step).
     "search_iteration/reward": "Reward R of the child the controller's current weights decode "
     "(es, greedy) or of the child drawn (random); penalised children get their recorded "
@@ -225,13 +239,26 @@ def namespace(name: str) -> str:
     return name.split("/", 1)[0]
 
 
+# A registered name's `<placeholder>` segment stands for one segment of a logged name.
+_PATTERNS = [
+    re.compile(re.sub(r"<[a-z_]+>", "[A-Za-z0-9_]+", re.escape(name)))
+    for name in METRICS
+    if "<" in name
+]
+
+
+def registered(name: str) -> bool:
+    """Whether `name` is in METRICS, itself or as an instance of a `<placeholder>` entry."""
+    return name in METRICS or any(pattern.fullmatch(name) for pattern in _PATTERNS)
+
+
 def log_metrics(values: Mapping[str, float], step: int | None = None) -> None:
     """Log registered metrics to the active MLflow run; an unregistered name is a bug, and so
     is a step given to metrics whose namespaces count steps differently (see STEP_AXES).
 
     With tracking disabled there is no active run, and nothing is logged.
     """
-    unknown = sorted(set(values) - METRICS.keys())
+    unknown = sorted(name for name in values if not registered(name))
     if unknown:
         raise KeyError(f"metrics {unknown} are not in gfpas.tracking.metrics.METRICS")
     if step is not None:
