@@ -58,8 +58,9 @@ def test_tracking_imports_none_of_the_engine_or_the_loops():
 def test_every_metric_name_in_the_tasks_and_the_report_is_registered():
     # log_metrics refuses a name METRICS lacks, so a task cannot log an unregistered metric;
     # this holds the report (which only reads) and the tasks to the same table. Prefixes
-    # ("adapt/total_") and artifact paths ("search/trainings.json") are not names.
-    from gfpas.tracking.metrics import METRICS, STEP_AXES
+    # ("adapt/total_") and artifact paths ("search/trainings.json") are not names; a name of
+    # several segments ("evaluate/by_road/rural/episodes") may instance a <placeholder> entry.
+    from gfpas.tracking.metrics import STEP_AXES, registered
 
     package = ROOT / "src" / "gfpas"
     named, unknown = 0, []
@@ -69,10 +70,10 @@ def test_every_metric_name_in_the_tasks_and_the_report_is_registered():
                 if not (isinstance(node, ast.Constant) and isinstance(node.value, str)):
                     continue
                 name = node.value
-                if re.fullmatch(r"[a-z_]+/[a-z0-9_]*[a-z0-9]", name) and (
+                if re.fullmatch(r"[a-z_]+(/[a-z0-9_]*[a-z0-9])+", name) and (
                     name.split("/")[0] in STEP_AXES
                 ):
                     named += 1
-                    if name not in METRICS:
+                    if not registered(name):
                         unknown.append(f"{path.relative_to(package)}: {name}")
     assert named > 50 and unknown == []

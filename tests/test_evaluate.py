@@ -14,7 +14,7 @@ from PIL import Image
 
 from gfpas import schema
 from gfpas.models.cloning import BehaviouralCloning
-from gfpas.models.closed_loop import drive_policy
+from gfpas.models.closed_loop import EPISODE_COLUMNS, drive_policy
 from gfpas.tasks import bc, run_task
 
 # Three 3-second episodes (15 steps each) of the tiny network trained at preset=smoke.
@@ -91,18 +91,28 @@ def test_evaluates_bc_checkpoint_logs_consistent_metrics_and_a_gif(make_cfg, sto
             assert metrics[at + "reward_pct"] == pytest.approx(
                 np.mean([episode.reward_pct for episode in group])
             )
+            assert metrics[at + "collisions"] == sum(e.counters.collisions for e in group)
+            assert metrics[at + "off_road"] == sum(e.counters.off_road for e in group)
             assert metrics[at + "collisions"] + metrics[at + "off_road"] == len(group) - free
         assert sum(metrics[f"{prefix}{value}/episodes"] for value in values) == 3
+    # These seeds draw both roads: the grouping is exercised, not one group of all.
+    assert len({episode.road for episode in episodes}) == 2
 
     # ... and every episode as a row of the run's episodes.csv.
     local_csv = store.download_artifacts(run.info.run_id, "episodes.csv", str(tmp_path))
     with open(local_csv, newline="") as f:
-        rows = list(csv.DictReader(f))
+        reader = csv.DictReader(f)
+        rows = list(reader)
+    assert tuple(reader.fieldnames) == EPISODE_COLUMNS
     assert [int(row["seed"]) for row in rows] == [episode.seed for episode in episodes]
     for row, episode in zip(rows, episodes, strict=True):
         assert (row["road"], row["condition"]) == (episode.road, episode.condition)
         assert int(row["crashed"]) == episode.crashed
+        assert int(row["collision"]) == episode.counters.collisions
+        assert int(row["off_road"]) == episode.counters.off_road
         assert int(row["collision"]) + int(row["off_road"]) == int(episode.crashed)
+        assert int(row["lane_violations"]) == episode.counters.lane_violations
+        assert float(row["km"]) == pytest.approx(episode.counters.km)
         assert float(row["reward_pct"]) == pytest.approx(episode.reward_pct)
         assert int(row["steps"]) == episode.counters.steps
     assert Path(result["episodes_csv"]).exists()

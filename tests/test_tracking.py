@@ -195,7 +195,14 @@ def test_unregistered_metric_names_are_refused():
         log_metrics({"es/made_up": 1.0})
     # A <placeholder> entry stands for one segment of the name, and only its own metrics.
     log_metrics({"evaluate/by_road/rural/crash_free_pct": 90.0})
-    for name in ("evaluate/by_road/rural/made_up", "evaluate/by_road/a/b/crash_free_pct"):
+    log_metrics({"evaluate/by_condition/snow_day/off_road": 0.0})
+    for name in (
+        "evaluate/by_road/rural/made_up",
+        "evaluate/by_road/a/b/crash_free_pct",
+        "evaluate/by_road//episodes",
+        "evaluate/by_road/rain-night/episodes",
+        "evaluate/by_road/<road>/episodes",
+    ):
         with pytest.raises(KeyError, match=name):
             log_metrics({name: 1.0})
 

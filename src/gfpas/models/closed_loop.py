@@ -56,7 +56,7 @@ def episode_rows(episodes: list[Episode]) -> list[dict[str, object]]:
     ]
 
 
-def breakdown(episodes: list[Episode], by: str) -> dict[str, dict[str, float]]:
+def breakdown(episodes: list[Episode], by: str) -> dict[str, dict[str, int | float]]:
     """The episodes grouped by `by` ("road" or "condition"): per group its episodes,
     crash-free %, mean reward % and its crashes split into collisions and exits off the road.
     Where a policy crashes (a road, a weather) is what a mean over the domain hides."""

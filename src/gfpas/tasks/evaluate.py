@@ -4,9 +4,10 @@ The policy is by default the behavioural cloning of `model` that `task.bc` descr
 first if it has not finished), or `task.policy`: a BehaviouralCloning checkpoint (a BC
 `last.ckpt`, an adapted `policy.ckpt`) or a policy logged to MLflow (`runs:/<run id>/policy`,
 `models:/<registered name>/<version>`). Reward %, crash-free %,
-crashes/km and lane violations/km go to MLflow, the same per road and per condition
-(`evaluate/by_road/<road>/...`, `evaluate/by_condition/<condition>/...`, each group's crashes
-split into collisions and exits off the road), every episode as a row of `episodes.csv`, and
+crashes/km and lane violations/km go to MLflow; per road and per condition its episodes,
+crash-free %, reward % and crashes split into collisions and exits off the road
+(`evaluate/by_road/<road>/...`, `evaluate/by_condition/<condition>/...`); every episode as a
+row of `episodes.csv`; and
 the first `task.gif_episodes` episodes, as the policy saw them, as GIFs under `episodes/`.
 
     python -m gfpas task=evaluate model=bojarski domain=target task.episodes=50

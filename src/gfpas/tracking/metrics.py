@@ -68,9 +68,9 @@ METRICS: dict[str, str] = {
     # The same episodes grouped by road, and by condition (a name per group: <road> is e.g.
     # rural, <condition> e.g. fog_day); episodes.csv has every episode.
     "evaluate/by_road/<road>/episodes": "Episodes driven on that road.",
-    "evaluate/by_road/<road>/crash_free_pct": "Percent of them that ended without a crash.",
+    "evaluate/by_road/<road>/crash_free_pct": "Percent of them without a crash.",
     "evaluate/by_road/<road>/reward_pct": "Their mean episode reward in % of the maximum.",
-    "evaluate/by_road/<road>/collisions": "Their crashes that were collisions with a car.",
+    "evaluate/by_road/<road>/collisions": "Their crashes that were collisions.",
     "evaluate/by_road/<road>/off_road": "Their crashes that were exits off the road.",
     "evaluate/by_condition/<condition>/episodes": "Episodes driven in that weather and light.",
     "evaluate/by_condition/<condition>/crash_free_pct": "Percent of them without a crash.",
@@ -249,6 +249,8 @@ _PATTERNS = [
 
 def registered(name: str) -> bool:
     """Whether `name` is in METRICS, itself or as an instance of a `<placeholder>` entry."""
+    if "<" in name:  # a placeholder entry itself is a template, never a logged name
+        return False
     return name in METRICS or any(pattern.fullmatch(name) for pattern in _PATTERNS)
 
 
