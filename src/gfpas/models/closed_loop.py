@@ -29,6 +29,14 @@ class DriveResult:
     frames: list[list[np.ndarray]] = field(default_factory=list)
 
 
+def crash_free_pct(episodes: list[Episode]) -> float:
+    return 100.0 * sum(not episode.crashed for episode in episodes) / len(episodes)
+
+
+def mean_reward_pct(episodes: list[Episode]) -> float:
+    return float(np.mean([episode.reward_pct for episode in episodes]))
+
+
 # The per-episode table task=evaluate logs (episodes.csv), one row per episode.
 EPISODE_COLUMNS = (
     "episode", "seed", "road", "condition", "reward_pct", "crashed", "collision", "off_road",
@@ -66,8 +74,8 @@ def breakdown(episodes: list[Episode], by: str) -> dict[str, dict[str, int | flo
     return {
         name: {
             "episodes": len(group),
-            "crash_free_pct": 100.0 * sum(not e.crashed for e in group) / len(group),
-            "reward_pct": float(np.mean([e.reward_pct for e in group])),
+            "crash_free_pct": crash_free_pct(group),
+            "reward_pct": mean_reward_pct(group),
             "collisions": sum(e.counters.collisions for e in group),
             "off_road": sum(e.counters.off_road for e in group),
         }
@@ -112,13 +120,13 @@ def drive_policy(
     rewards = [episode.reward_pct for episode in driven]
     metrics = {
         "episodes": episodes,
-        "crash_free_pct": 100.0 * sum(not episode.crashed for episode in driven) / episodes,
+        "crash_free_pct": crash_free_pct(driven),
         "crashes": total.crashes,
         "crashes_per_km": total.per_km(total.crashes),
         "lane_violations": total.lane_violations,
         "lane_violations_per_km": total.per_km(total.lane_violations),
         "km": total.km,
-        "reward_pct": float(np.mean(rewards)),
+        "reward_pct": mean_reward_pct(driven),
         "reward_pct_std": float(np.std(rewards)),
     }
     return DriveResult(metrics, driven, frames)

@@ -7,8 +7,8 @@ first if it has not finished), or `task.policy`: a BehaviouralCloning checkpoint
 crashes/km and lane violations/km go to MLflow; per road and per condition its episodes,
 crash-free %, reward % and crashes split into collisions and exits off the road
 (`evaluate/by_road/<road>/...`, `evaluate/by_condition/<condition>/...`); every episode as a
-row of `episodes.csv`; and
-the first `task.gif_episodes` episodes, as the policy saw them, as GIFs under `episodes/`.
+row of `episodes.csv`; and the first `task.gif_episodes` episodes, as the policy saw them, as
+GIFs under `episodes/`.
 
     python -m gfpas task=evaluate model=bojarski domain=target task.episodes=50
     python -m gfpas task=evaluate domain=target task.policy=state/adapt/<hash>/policy.ckpt
