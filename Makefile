@@ -39,7 +39,7 @@ $(RAY_LAUNCHER_DIR)/.installed-$(RAY_LAUNCHER_VERSION): | $(VENV)/.installed
 
 install: $(VENV)/.installed $(RAY_LAUNCHER_DIR)/.installed-$(RAY_LAUNCHER_VERSION) ## Create .venv with torch (CPU) and gfpas + dev tools
 
-reproduce-tables: install ## The paper's study end to end + report in docs/report/$(PRESET) (PRESET=smoke|quick|paper, NETWORKS=searched|shipped, SEARCH_SEEDS=N)
+reproduce-tables: install ## The paper's study end to end + report in docs/report/$(PRESET) (PRESET=smoke|quick|standard|paper, NETWORKS=searched|shipped, SEARCH_SEEDS=N)
 	$(PY) -m gfpas.pipeline --preset $(PRESET) --networks $(NETWORKS) \
 		$(if $(SEARCH_SEEDS),--search-seeds $(SEARCH_SEEDS))
 

@@ -26,6 +26,7 @@ from gfpas.app import CONF_DIR
 from gfpas.demonstrations import ensure_dataset
 from gfpas.models.arch import ArchSpec
 from gfpas.models.data import DemoDataModule, channel_statistics
+from gfpas.schema import preset_names
 from gfpas.search.children import ChildTrainer
 
 
@@ -35,7 +36,7 @@ def model_spec(name: str) -> ArchSpec:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="quick", choices=["smoke", "quick", "paper"])
+    parser.add_argument("--preset", default="quick", choices=preset_names())
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument(
         "--models",

@@ -103,6 +103,14 @@ def test_presets_scale_the_task(make_cfg):
     assert smoke.task.dim < quick.task.dim
 
 
+def test_standard_is_quick_with_more_demonstrations_and_centre_episodes(make_cfg):
+    quick, standard = make_cfg("preset=quick").preset, make_cfg("preset=standard").preset
+    changed = {key for key in quick if quick[key] != standard[key]}
+    assert changed == {"name", "collect_train_episodes", "adapt_centre_episodes"}
+    assert standard.collect_train_episodes == 2 * quick.collect_train_episodes
+    assert standard.adapt_centre_episodes > quick.adapt_centre_episodes
+
+
 def test_outputs_and_store_follow_the_root(make_cfg, tmp_path):
     cfg = make_cfg()
     assert cfg.paths.state_dir == f"{tmp_path}/state"

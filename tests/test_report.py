@@ -15,6 +15,7 @@ import pytest
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
+from gfpas.app import CONF_DIR
 from gfpas.pipeline import stages
 from gfpas.report import figures
 from gfpas.report.runs import metric_history, resume_chain, search_runs
@@ -132,6 +133,18 @@ def test_the_pipeline_compares_the_search_strategies_over_the_seeds_it_is_given(
         main(["--preset", "smoke", "--search-seeds", "0"])
     assert exit_.value.code == 2
     assert "--search-seeds=0 is not allowed: give an integer >= 1" in capsys.readouterr().err
+
+
+def test_the_pipeline_offers_every_shipped_preset(capsys):
+    from gfpas.pipeline import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--preset", "nonesuch"])
+    assert exit_.value.code == 2
+    error = capsys.readouterr().err
+    shipped = sorted(path.stem for path in (Path(CONF_DIR) / "preset").glob("*.yaml"))
+    assert "standard" in shipped
+    assert f"invalid choice: 'nonesuch' (choose from {', '.join(map(repr, shipped))})" in error
 
 
 def test_a_finished_stage_is_reused_not_rerun(run_cli, store):

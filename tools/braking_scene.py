@@ -24,6 +24,7 @@ from gfpas.driving.domains import DomainConfig
 from gfpas.driving.env import as_domain
 from gfpas.driving.scenes import stalled_car_env
 from gfpas.models.cloning import load_policy_checkpoint
+from gfpas.schema import preset_names
 from gfpas.tasks.configs import REWARD_DOMAINS
 
 
@@ -39,7 +40,7 @@ def main() -> None:
     parser.add_argument("checkpoint", type=Path, help="a BehaviouralCloning checkpoint")
     # The domains task=adapt's demonstrations describe; argparse names them for any other.
     parser.add_argument("--domain", default="target", choices=REWARD_DOMAINS)
-    parser.add_argument("--preset", default="quick")
+    parser.add_argument("--preset", default="quick", choices=preset_names())
     parser.add_argument("--gaps", default="8,12,18,30,50", help="metres, comma-separated")
     args = parser.parse_args()
     gaps = [float(g) for g in args.gaps.split(",")]

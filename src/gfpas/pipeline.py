@@ -24,6 +24,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from gfpas.atomic import atomic_write_text
+from gfpas.schema import preset_names
 from gfpas.tracking.git import git_commit
 from gfpas.tracking.store import project_root
 
@@ -39,8 +40,9 @@ NETWORKS = {
 # children's training. smoke's two are the fewest that give a spread; quick and paper run
 # three. At quick the es and random runs of seed 0 read the first stage's children from the
 # cache, and seeds 1 and 2 cost 1-2 h more on a 2-core machine
-# (docs/report/quick/timings.md): SEARCH_SEEDS=1 skips them.
-SEARCH_SEEDS = {"smoke": 2, "quick": 3, "paper": 3}
+# (docs/report/quick/timings.md): SEARCH_SEEDS=1 skips them. Every other preset runs three.
+SEARCH_SEEDS = {"smoke": 2}
+DEFAULT_SEARCH_SEEDS = 3
 
 
 def stages(networks: str = "searched", search_seeds: int = 1) -> list[tuple[str, list[str]]]:
@@ -124,7 +126,7 @@ def write_timings(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="quick", choices=["smoke", "quick", "paper"])
+    parser.add_argument("--preset", default="quick", choices=preset_names())
     parser.add_argument(
         "--networks",
         default="searched",
@@ -137,11 +139,15 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         help="seeds of the comparison of search strategies (default: "
         + ", ".join(f"{preset} {seeds}" for preset, seeds in SEARCH_SEEDS.items())
-        + ")",
+        + f", any other preset {DEFAULT_SEARCH_SEEDS})",
     )
     parser.add_argument("overrides", nargs="*", help="extra overrides for every stage")
     args = parser.parse_args(argv)
-    search_seeds = SEARCH_SEEDS[args.preset] if args.search_seeds is None else args.search_seeds
+    search_seeds = (
+        SEARCH_SEEDS.get(args.preset, DEFAULT_SEARCH_SEEDS)
+        if args.search_seeds is None
+        else args.search_seeds
+    )
     if search_seeds < 1:
         parser.error(f"--search-seeds={search_seeds} is not allowed: give an integer >= 1")
     started = time.perf_counter()

@@ -31,6 +31,12 @@ from gfpas.tracking.git import is_tracked
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
 
+def preset_names() -> list[str]:
+    """The presets the checkout ships, conf/preset/*.yaml: what `preset=` and the scripts'
+    `--preset` accept."""
+    return sorted(path.stem for path in (CONF_DIR / "preset").glob("*.yaml"))
+
+
 class Backend(str, Enum):
     serial = "serial"
     process = "process"
