@@ -15,11 +15,11 @@ import pytest
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
-from gfpas.app import CONF_DIR
 from gfpas.pipeline import stages
 from gfpas.report import figures
 from gfpas.report.runs import metric_history, resume_chain, search_runs
 from gfpas.report.table import Table, fmt, latex_escape
+from gfpas.schema import preset_names
 from gfpas.tasks import run_task
 from gfpas.tracking.tags import RESUMED_FROM_RUN as RESUMED_FROM
 
@@ -142,7 +142,7 @@ def test_the_pipeline_offers_every_shipped_preset(capsys):
         main(["--preset", "nonesuch"])
     assert exit_.value.code == 2
     error = capsys.readouterr().err
-    shipped = sorted(path.stem for path in (Path(CONF_DIR) / "preset").glob("*.yaml"))
+    shipped = preset_names()
     assert "standard" in shipped
     assert f"invalid choice: 'nonesuch' (choose from {', '.join(map(repr, shipped))})" in error
 

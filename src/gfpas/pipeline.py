@@ -37,10 +37,10 @@ NETWORKS = {
 
 # Seeds of the search comparison (es, random search and evolution, mean ± sd over seeds): one
 # seed cannot say which strategy is ahead, since R1 itself varies with the seed of the
-# children's training. smoke's two are the fewest that give a spread; quick and paper run
+# children's training. smoke's two are the fewest that give a spread; every other preset runs
 # three. At quick the es and random runs of seed 0 read the first stage's children from the
 # cache, and seeds 1 and 2 cost 1-2 h more on a 2-core machine
-# (docs/report/quick/timings.md): SEARCH_SEEDS=1 skips them. Every other preset runs three.
+# (docs/report/quick/timings.md): SEARCH_SEEDS=1 skips them.
 SEARCH_SEEDS = {"smoke": 2}
 DEFAULT_SEARCH_SEEDS = 3
 
