@@ -681,6 +681,7 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
             assert metrics[f"adapt/{when}_scene_{label}"] == pytest.approx(prediction[index])
         driven = drive_policy(policy, target, cfg.task.target_test_episodes, cfg.seed).metrics
         assert metrics[f"adapt/{when}_target_reward_pct"] == pytest.approx(driven["reward_pct"])
+        assert metrics[f"adapt/{when}_target_km"] == pytest.approx(driven["km"])
     # Table 4's BC column is Table 2's test loss of the same checkpoint, on the same split.
     result = json.loads((bc_dir / trained.RESULT_FILE).read_text())
     assert metrics["adapt/initial_test_total_mse"] == pytest.approx(

@@ -97,6 +97,13 @@ def test_the_smoke_pipeline_reports_every_table_and_plot(tmp_path):
         assert f"model=searched_{net}_es (exported by search run `" in row, row
     table3 = report.split("### Table 3")[1].split("###")[0]
     assert "large = model=searched_large_es (exported by search run `" in table3
+    # Table 4 gives the distance driven beside the closed-loop reward, before and after
+    # adaptation, for each of large's three reward settings.
+    table4 = report.split("### Table 4")[1].split("###")[0].splitlines()
+    header = next(line for line in table4 if line.startswith("| model |")).split("|")
+    km_columns = [i for i, name in enumerate(header) if name.strip().endswith("target km")]
+    row = next(line for line in table4 if line.startswith("| large |")).split("|")
+    assert len(km_columns) == 4 and all(float(row[i]) >= 0 for i in km_columns), row
 
     # In the store, as the UI shows it: every experiment opens on its runs table, described;
     # the report is the artifacts of a report run; the study's policies are registered models.

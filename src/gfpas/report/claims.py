@@ -173,7 +173,9 @@ def adapted_drives_better(client: MlflowClient, preset: str) -> tuple[Claim, Cla
         )
         if before is not None and after is not None:
             closed_ok = (after >= before) if closed_ok is None else closed_ok and after >= before
-            closed.append(f"{model} {setting}: {before:.1f} → {after:.1f} %")
+            km = m.get("adapt/initial_target_km"), m.get("adapt/final_target_km")
+            distance = f" ({km[0]:.1f} → {km[1]:.1f} km)" if None not in km else ""
+            closed.append(f"{model} {setting}: {before:.1f} → {after:.1f} %{distance}")
         l0, l1 = m.get("adapt/initial_test_total_mse"), m.get("adapt/final_test_total_mse")
         if l0 is not None and l1 is not None:
             mse_ok = (l1 < l0) if mse_ok is None else mse_ok and l1 < l0
@@ -183,7 +185,10 @@ def adapted_drives_better(client: MlflowClient, preset: str) -> tuple[Claim, Cla
             "Table 4 (closed loop)",
             "the adapted policies drive the target at least as well as behavioural cloning",
             _verdict(closed_ok),
-            "target reward % on seeded test episodes: " + ("; ".join(closed) or "no runs."),
+            "target reward % on seeded test episodes (distance driven in them): "
+            + ("; ".join(closed) or "no runs.")
+            + " The reward counts steps, not distance: a gain that comes with fewer km is "
+            "partly slower driving.",
         ),
         Claim(
             "Table 4",

@@ -386,6 +386,8 @@ def table4(client: MlflowClient, preset: str, paper: dict) -> Table:
             *(f"demo S, reward {s}" for s in SETTINGS),
             "BC target reward %",
             *(f"reward {s}: target reward %" for s in SETTINGS),
+            "BC target km",
+            *(f"reward {s}: target km" for s in SETTINGS),
             "paper BC",
             *(f"paper reward {s}" for s in SETTINGS),
         ],
@@ -394,7 +396,8 @@ def table4(client: MlflowClient, preset: str, paper: dict) -> Table:
             "gives the Bojarski model only for reward S+T. Target reward %: closed loop, mean "
             "reward of the policy before (BC) and after adaptation over the same seeded "
             "target-domain test episodes (not counted in the lifetime, driven by every "
-            "setting, also S)."
+            "setting, also S). Target km: the distance driven in those episodes; the reward "
+            "counts steps, not distance, so a policy that drives slower can score higher."
         ],
     )
     for model in sorted({m for m, _ in runs}):
@@ -413,8 +416,10 @@ def table4(client: MlflowClient, preset: str, paper: dict) -> Table:
                     fmt(r.data.metrics.get("adapt/final_test_total_mse")) if r else "–"
                     for r in ours
                 ),
-                fmt(_target_reward(first, "initial"), ".1f"),
-                *(fmt(_target_reward(r, "final"), ".1f") if r else "–" for r in ours),
+                fmt(_target_metric(first, "initial", "reward_pct"), ".1f"),
+                *(fmt(_target_metric(r, "final", "reward_pct"), ".1f") if r else "–" for r in ours),
+                fmt(_target_metric(first, "initial", "km"), ".1f"),
+                *(fmt(_target_metric(r, "final", "km"), ".1f") if r else "–" for r in ours),
                 fmt(p.get("behavioral_cloning"), ".3f"),
                 *(fmt(v, ".0e") for v in paper_cols),
             ]
@@ -424,9 +429,10 @@ def table4(client: MlflowClient, preset: str, paper: dict) -> Table:
     return table
 
 
-def _target_reward(run: Run, when: str) -> float | None:
-    """Closed-loop target reward % of a run's policy before or after adaptation."""
-    return run.data.metrics.get(f"adapt/{when}_target_reward_pct")
+def _target_metric(run: Run, when: str, name: str) -> float | None:
+    """A closed-loop figure (reward_pct, km) of a run's policy on the target test episodes,
+    before or after adaptation."""
+    return run.data.metrics.get(f"adapt/{when}_target_{name}")
 
 
 def table5(client: MlflowClient, preset: str, paper: dict) -> Table:

@@ -92,6 +92,9 @@ def policy_report(
         **{f"scene_{label}": float(prediction[i]) for i, label in enumerate(LABELS)},
         "target_reward_pct": driven["reward_pct"],
         "target_crash_free_pct": driven["crash_free_pct"],
+        # The reward counts steps, not distance: a policy that crawls scores as well as one
+        # that drives, so the distance is reported beside it.
+        "target_km": driven["km"],
     }
 
 

@@ -195,6 +195,10 @@ for _when, _which in (("initial", "the starting policy"), ("final", "the adapted
     METRICS[f"adapt/{_when}_target_crash_free_pct"] = (
         f"Percent of those target test episodes {_which} drove without a crash."
     )
+    METRICS[f"adapt/{_when}_target_km"] = (
+        f"Kilometres {_which} drove in those target test episodes (the reward counts steps, "
+        "not distance)."
+    )
 # task=bc, per epoch (step = epoch; train_* are epoch means with dropout on) and, for test_*,
 # once after training. The total is the sum of the three, the paper's "total loss".
 for _stage, _what in (
