@@ -14,9 +14,9 @@ episodes_per_member: 1
 centre_episodes: ${preset.adapt_centre_episodes}
 perturbation: layer_relative
 # null: every layer adapted (the paper). N: only the policy's last N layers; the rest keep the
-# starting weights (a smaller search for the same episodes: docs/adaptation.md). At standard,
-# N=1 with action_change_pct=3.4 made bojarski converge at seed 0 (not at seed 1) and large
-# gain nothing (seed 0), so the default stays the paper's.
+# starting weights (a smaller search for the same episodes). N=1 at standard, measured on
+# three bojarski seeds and one large seed, is in docs/adaptation.md ("The output layer
+# alone"); too few seeds, and not the paper's, so the default stays every layer.
 last_layers: null
 # null: optimizer.scale as configured. A percentage (e.g. 3.5): the noise scale is calibrated
 # at the start so perturbed copies of the starting policy move its actions by that share of
