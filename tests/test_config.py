@@ -59,6 +59,12 @@ SWEEP_JOBS: dict[str, dict[str, list[Any]]] = {
         "task.objective": ["sphere", "noisy_quadratic"],
     },
     "four_case": {"model.name": ["bojarski", "large"], "task.init": ["random", "demo"]},
+    "four_case_output_layer": {
+        "model.name": ["bojarski", "large"],
+        "task.init": ["random", "demo"],
+        "task.last_layers": [1],
+        "optimizer.population": [16],
+    },
     "noise_ablation": {
         "optimizer.noise": ["laplace", "gaussian"],
         "optimizer.estimator": ["es", "spsa"],

@@ -17,7 +17,7 @@ from mlflow.tracking import MlflowClient
 
 from gfpas.pipeline import stages
 from gfpas.report import figures
-from gfpas.report.runs import metric_history, resume_chain, search_runs
+from gfpas.report.runs import Scope, finished_runs, metric_history, resume_chain, search_runs
 from gfpas.report.table import Table, fmt, latex_escape
 from gfpas.schema import preset_names
 from gfpas.tasks import run_task
@@ -313,8 +313,31 @@ def test_table_2_reads_the_train_loss_of_a_bc_run_that_resumed_a_finished_traini
     assert not store.get_metric_history(resumed.info.run_id, "bc/train_total_mse")
     trained = store.get_metric_history(first.info.run_id, "bc/train_total_mse")
     last = max(trained, key=lambda m: (m.step, m.timestamp)).value
-    (row,) = table2(store, "smoke", {}).rows
+    (row,) = table2(store, Scope("smoke"), {}).rows
     assert row[0] == "tiny" and row[2] == fmt(last) and row[-1] == f"`{resumed.info.run_id[:8]}`"
+
+
+def test_a_report_of_one_seed_reads_only_that_seeds_runs(store):
+    from gfpas.tracking import tags
+
+    experiment = store.create_experiment("bc")
+    by_seed = {}
+    for seed in (0, 1, 0):  # seed 0 twice: both are its
+        run_id = store.create_run(
+            experiment, tags={tags.TASK: "bc", tags.PRESET: "smoke"}
+        ).info.run_id
+        store.log_param(run_id, "seed", str(seed))  # as a run logs its config
+        store.set_terminated(run_id, "FINISHED")
+        by_seed.setdefault(seed, []).append(run_id)
+
+    def found(scope: Scope) -> list[str]:
+        return [r.info.run_id for r in finished_runs(store, "bc", scope)]
+
+    assert found(Scope("smoke", seed=0)) == by_seed[0][::-1]  # newest first
+    assert found(Scope("smoke", seed=1)) == by_seed[1]
+    assert sorted(found(Scope("smoke"))) == sorted(by_seed[0] + by_seed[1])
+    assert found(Scope("quick", seed=0)) == []
+    assert str(Scope("smoke", seed=1)) == "preset `smoke`, seed 1"
 
 
 def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monkeypatch):
@@ -364,7 +387,8 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
     screen = "1 epochs, keep 0.25"
     search("random", 0, [-6.0, -4.0, -3.0, -3.0, -2.0, -2.0], [3, 1, 1, 3, 1, 1], screen)
     search("random", 1, [-5.0, -5.0, -2.0, -2.0, -2.0, -2.0], [3, 1, 1, 1, 1, 1], screen)
-    (es, random, screened) = search_table(store, "smoke").rows
+    # A report of seed 0 still compares the strategies over every seed.
+    (es, random, screened) = search_table(store, Scope("smoke", seed=0)).rows
     assert screened[2:4] == ["random + halving (1 epochs, keep 0.25)", "2"]
     # After N = 3 trainings (random's): es -2 and -4, random -4 and -9.
     assert es[:8] == ["paper", "252241", "es", "2", "-1.50000 ± 0.70711", "-3.00000 ± 1.41421",
@@ -374,7 +398,7 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
     # The best seed's child: es seed 1 (-1).
     assert es[8:11] == ["-1.00000", "1,001", "`es-1`"] and len(es[11].split()) == 2
     (after_n, screened_after_n, within_epochs, screened_within) = search_table(
-        store, "smoke"
+        store, Scope("smoke", seed=0)
     ).notes[1:]
     assert (
         "after N = 3 trainings: es is ahead of random by 3.50000 on the means (ahead on 2 of 2 "
@@ -404,7 +428,7 @@ def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monk
 
     plotted = {}
     monkeypatch.setattr(figures, "line_plot", lambda panels, *_: plotted.update(dict(panels)))
-    figures.search_figure(search_runs(store, "smoke"), Path("unused.png"), store)
+    figures.search_figure(search_runs(store, Scope("smoke")), Path("unused.png"), store)
     lines = plotted["best reward so far (paper, budget 252241)"]
     x, mean, sd = lines["es, mean ± sd of 2 seeds"]
     assert (x, mean) == ([1, 2, 3, 4], [-5.5, -3.5, -3.0, -1.5])

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from mlflow.tracking import MlflowClient
 
-from gfpas.report.runs import origin, tag
+from gfpas.report.runs import Scope, origin, tag
 from gfpas.report.table import fmt
 from gfpas.report.tables import (
     SETTINGS,
@@ -52,8 +52,8 @@ def _verdict(ok: bool | None) -> str:
     return "not measured" if ok is None else "supported" if ok else "not supported"
 
 
-def bc_drives(client: MlflowClient, preset: str) -> Claim:
-    driven = bc_evaluations(client, preset)
+def bc_drives(client: MlflowClient, scope: Scope) -> Claim:
+    driven = bc_evaluations(client, scope)
     source = {m: r.data.metrics for (m, d), r in driven.items() if d == "source"}
     parts, ok = [], None
     for model, m in sorted(source.items()):
@@ -79,8 +79,8 @@ def bc_drives(client: MlflowClient, preset: str) -> Claim:
     )
 
 
-def searched_nets_lower_loss(client: MlflowClient, preset: str) -> Claim:
-    runs = bc_runs(client, preset)
+def searched_nets_lower_loss(client: MlflowClient, scope: Scope) -> Claim:
+    runs = bc_runs(client, scope)
     test = {m: r.data.metrics.get("bc/test_total_mse") for m, r in runs.items()}
     if test.get("bojarski") is None or not any(test.get(m) for m in ("small", "large")):
         return Claim("Table 2", LOWER_LOSS, "not measured", "the BC runs are missing.")
@@ -96,12 +96,12 @@ def searched_nets_lower_loss(client: MlflowClient, preset: str) -> Claim:
     )
 
 
-def _four_case_metrics(client: MlflowClient, preset: str) -> dict:
-    return {key: run.data.metrics for key, run in four_case_runs(client, preset).items()}
+def _four_case_metrics(client: MlflowClient, scope: Scope) -> dict:
+    return {key: run.data.metrics for key, run in four_case_runs(client, scope).items()}
 
 
-def demo_adapts(client: MlflowClient, preset: str) -> Claim:
-    runs = _four_case_metrics(client, preset)
+def demo_adapts(client: MlflowClient, scope: Scope) -> Claim:
+    runs = _four_case_metrics(client, scope)
     demo = {model: m for (model, init), m in runs.items() if init == "demo"}
     parts, ok = [], None
     for model, m in sorted(demo.items()):
@@ -134,8 +134,8 @@ def demo_adapts(client: MlflowClient, preset: str) -> Claim:
     )
 
 
-def demo_crashes_less(client: MlflowClient, preset: str) -> Claim:
-    runs = _four_case_metrics(client, preset)
+def demo_crashes_less(client: MlflowClient, scope: Scope) -> Claim:
+    runs = _four_case_metrics(client, scope)
     parts, ok = [], None
     for model in sorted({model for model, _ in runs}):
         with_demo = crashes_per_episode(runs.get((model, "demo"), {}))
@@ -159,8 +159,8 @@ def demo_crashes_less(client: MlflowClient, preset: str) -> Claim:
     )
 
 
-def adapted_drives_better(client: MlflowClient, preset: str) -> tuple[Claim, Claim]:
-    runs = _settings_runs(client, preset)
+def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Claim]:
+    runs = _settings_runs(client, scope)
     closed, mse = [], []
     closed_ok = mse_ok = None
     for (model, setting), run in sorted(runs.items()):
@@ -203,8 +203,8 @@ def adapted_drives_better(client: MlflowClient, preset: str) -> tuple[Claim, Cla
     )
 
 
-def adapted_brakes(client: MlflowClient, preset: str) -> Claim:
-    runs = _settings_runs(client, preset)
+def adapted_brakes(client: MlflowClient, scope: Scope) -> Claim:
+    runs = _settings_runs(client, scope)
     parts, ok = [], None
     for (model, setting), run in sorted(runs.items()):
         m = run.data.metrics
@@ -223,11 +223,11 @@ def adapted_brakes(client: MlflowClient, preset: str) -> Claim:
     )
 
 
-def laplace_less_noisy(client: MlflowClient, preset: str) -> Claim:
+def laplace_less_noisy(client: MlflowClient, scope: Scope) -> Claim:
     from gfpas.report.figures import noise_ablation_runs
 
     best: dict[str, list[float]] = {}
-    for run in noise_ablation_runs(client, preset).values():
+    for run in noise_ablation_runs(client, scope).values():
         value = run.data.metrics.get("search/final_best_reward")
         if value is not None:
             best.setdefault(tag(run, tag_names.NOISE), []).append(value)
@@ -244,21 +244,21 @@ def laplace_less_noisy(client: MlflowClient, preset: str) -> Claim:
     )
 
 
-def all_claims(client: MlflowClient, preset: str) -> list[Claim]:
+def all_claims(client: MlflowClient, scope: Scope) -> list[Claim]:
     return [
-        bc_drives(client, preset),
-        searched_nets_lower_loss(client, preset),
-        demo_adapts(client, preset),
-        demo_crashes_less(client, preset),
-        *adapted_drives_better(client, preset),
-        adapted_brakes(client, preset),
-        laplace_less_noisy(client, preset),
+        bc_drives(client, scope),
+        searched_nets_lower_loss(client, scope),
+        demo_adapts(client, scope),
+        demo_crashes_less(client, scope),
+        *adapted_drives_better(client, scope),
+        adapted_brakes(client, scope),
+        laplace_less_noisy(client, scope),
     ]
 
 
-def markdown(claims: list[Claim], preset: str) -> str:
+def markdown(claims: list[Claim], scope: Scope) -> str:
     lines = [
-        f"## The paper's claims at preset `{preset}`",
+        f"## The paper's claims at {scope}",
         "",
         "Each verdict is computed from the runs in the tables below; the bars are this "
         "project's (highway-env is not GTA V, so the paper's figures are not targets).",

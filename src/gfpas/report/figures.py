@@ -11,6 +11,7 @@ from mlflow.tracking import MlflowClient
 
 from gfpas.report.plots import line_plot
 from gfpas.report.runs import (
+    Scope,
     best_so_far,
     by_setting_and_seed,
     finished_runs,
@@ -68,9 +69,9 @@ def adaptation_figures(runs: dict, out_dir: Path, client: MlflowClient, window: 
     ]
 
 
-def noise_ablation_runs(client: MlflowClient, preset: str) -> dict:
+def noise_ablation_runs(client: MlflowClient, scope: Scope) -> dict:
     runs = finished_runs(
-        client, "search", preset, f"tags.`{tag_names.STUDY}` = '{tag_names.NOISE_ABLATION_STUDY}'"
+        client, "search", scope, f"tags.`{tag_names.STUDY}` = '{tag_names.NOISE_ABLATION_STUDY}'"
     )
     return newest_by(
         runs,

@@ -4,6 +4,7 @@ runs made by `make reproduce-tables`, by hand or on a cluster are found alike.""
 from __future__ import annotations
 
 from collections.abc import Callable, Hashable
+from dataclasses import dataclass
 
 from mlflow.entities import Run, ViewType
 from mlflow.exceptions import MlflowException
@@ -12,13 +13,32 @@ from mlflow.tracking import MlflowClient
 from gfpas.tracking import tags as tag_names
 
 
-def finished_runs(client: MlflowClient, task: str, preset: str, extra: str = "") -> list[Run]:
-    """FINISHED runs of `task` at `preset`, newest first (sweep parents excluded)."""
+@dataclass(frozen=True)
+class Scope:
+    """The runs a report reads: those of one preset and, where `seed` is set, of one seed.
+
+    A study runs at one seed, so runs of another seed in the same store (a second seed's
+    study, a run by hand) would otherwise stand in for it wherever they are newer. The
+    comparison of search strategies runs over several seeds by design and reads them all."""
+
+    preset: str
+    seed: int | None = None
+
+    def query(self) -> str:
+        clause = f"tags.`{tag_names.PRESET}` = '{self.preset}'"
+        return clause if self.seed is None else f"{clause} and params.seed = '{self.seed}'"
+
+    def __str__(self) -> str:
+        return f"preset `{self.preset}`" + ("" if self.seed is None else f", seed {self.seed}")
+
+
+def finished_runs(client: MlflowClient, task: str, scope: Scope, extra: str = "") -> list[Run]:
+    """FINISHED runs of `task` in `scope`, newest first (sweep parents excluded)."""
     experiments = [e.experiment_id for e in client.search_experiments(view_type=ViewType.ALL)]
     if not experiments:
         return []
     query = (
-        f"tags.`{tag_names.TASK}` = '{task}' and tags.`{tag_names.PRESET}` = '{preset}' and "
+        f"tags.`{tag_names.TASK}` = '{task}' and {scope.query()} and "
         "attributes.status = 'FINISHED'" + (f" and {extra}" if extra else "")
     )
     runs = client.search_runs(
@@ -146,10 +166,11 @@ def best_within_child_epochs(client: MlflowClient, run: Run, epochs: int) -> flo
     return values[-1] if values else float("nan")
 
 
-def search_runs(client: MlflowClient, preset: str) -> list[Run]:
-    """The searches proper (and random baselines) at `preset`: not the noise ablation's."""
+def search_runs(client: MlflowClient, scope: Scope) -> list[Run]:
+    """The searches proper (and random baselines) at `scope`'s preset, of every seed: not the
+    noise ablation's."""
     return [
         r
-        for r in finished_runs(client, "search", preset)
+        for r in finished_runs(client, "search", Scope(scope.preset))
         if tag(r, tag_names.STUDY) != tag_names.NOISE_ABLATION_STUDY
     ]

@@ -12,6 +12,7 @@ from mlflow.tracking import MlflowClient
 
 from gfpas.report.runs import (
     HALVING,
+    Scope,
     best_so_far,
     best_within_child_epochs,
     by_setting_and_seed,
@@ -36,22 +37,22 @@ def _short(run: Run) -> str:
     return f"`{run.info.run_id[:8]}`"
 
 
-def bc_evaluations(client: MlflowClient, preset: str) -> dict:
+def bc_evaluations(client: MlflowClient, scope: Scope) -> dict:
     """The newest task=evaluate run of each (model, domain) that drove a BC checkpoint."""
     return newest_by(
-        finished_runs(client, "evaluate", preset, f"tags.`{tag_names.POLICY_SOURCE}` = 'bc'"),
+        finished_runs(client, "evaluate", scope, f"tags.`{tag_names.POLICY_SOURCE}` = 'bc'"),
         lambda r: (network(r), tag(r, tag_names.DOMAIN)),
     )
 
 
-def bc_runs(client: MlflowClient, preset: str) -> dict:
+def bc_runs(client: MlflowClient, scope: Scope) -> dict:
     """The newest task=bc run of each network."""
-    return newest_by(finished_runs(client, "bc", preset), network)
+    return newest_by(finished_runs(client, "bc", scope), network)
 
 
-def table2(client: MlflowClient, preset: str, paper: dict) -> Table:
-    runs = bc_runs(client, preset)
-    driven = bc_evaluations(client, preset)
+def table2(client: MlflowClient, scope: Scope, paper: dict) -> Table:
+    runs = bc_runs(client, scope)
+    driven = bc_evaluations(client, scope)
     reference = paper.get("bc_results", {})
     table = Table(
         "Table 2 — behavioural cloning: total MSE (steering + throttle + brake)",
@@ -135,7 +136,7 @@ def spread(values: list[float], spec: str = ".5f") -> str:
     return f"{np.mean(values):{spec}} ± {np.std(values, ddof=1):{spec}}"
 
 
-def search_table(client: MlflowClient, preset: str) -> Table:
+def search_table(client: MlflowClient, scope: Scope) -> Table:
     """Per search setting (space, budget, strategy): the best reward over its seeds, at the end
     and after N trainings (N the fewest any run of the space and budget used), the child-epochs
     its runs used, and its best seed's child; a note per space says which strategy is ahead
@@ -170,9 +171,7 @@ def search_table(client: MlflowClient, preset: str) -> Table:
         ],
     )
     spaces: dict[tuple[str, str], dict[str, dict[int, Run]]] = {}
-    for (space, budget, strategy), seeds in by_setting_and_seed(
-        search_runs(client, preset)
-    ).items():
+    for (space, budget, strategy), seeds in by_setting_and_seed(search_runs(client, scope)).items():
         spaces.setdefault((space, budget), {})[strategy] = seeds
     for (space, budget), strategies in spaces.items():
         runs = [run for seeds in strategies.values() for run in seeds.values()]
@@ -279,15 +278,15 @@ def _comparisons(strategies: list[str]) -> list[tuple[str, list[str]]]:
     return pairs
 
 
-def four_case_runs(client: MlflowClient, preset: str) -> dict:
+def four_case_runs(client: MlflowClient, scope: Scope) -> dict:
     return newest_by(
-        finished_runs(client, "adapt", preset, f"tags.`{tag_names.REWARD_ON}` = 'T'"),
+        finished_runs(client, "adapt", scope, f"tags.`{tag_names.REWARD_ON}` = 'T'"),
         lambda r: (network(r), tag(r, tag_names.INIT)),
     )
 
 
-def table3(client: MlflowClient, preset: str, paper: dict) -> Table:
-    runs = four_case_runs(client, preset)
+def table3(client: MlflowClient, scope: Scope, paper: dict) -> Table:
+    runs = four_case_runs(client, scope)
     reference = paper.get("four_case", {})
     table = Table(
         "Table 3 — adaptation in the target domain until convergence",
@@ -368,15 +367,15 @@ def crashes_per_episode(metrics: dict) -> float | None:
     return crashes / episodes if crashes is not None and episodes else None
 
 
-def _settings_runs(client: MlflowClient, preset: str) -> dict:
+def _settings_runs(client: MlflowClient, scope: Scope) -> dict:
     return newest_by(
-        finished_runs(client, "adapt", preset, f"tags.`{tag_names.INIT}` = 'demo'"),
+        finished_runs(client, "adapt", scope, f"tags.`{tag_names.INIT}` = 'demo'"),
         lambda r: (network(r), tag(r, tag_names.REWARD_ON)),
     )
 
 
-def table4(client: MlflowClient, preset: str, paper: dict) -> Table:
-    runs = _settings_runs(client, preset)
+def table4(client: MlflowClient, scope: Scope, paper: dict) -> Table:
+    runs = _settings_runs(client, scope)
     reference = paper.get("target_test_loss", {})
     table = Table(
         "Table 4 — total MSE on the target-domain test set: behavioural cloning vs adapted",
@@ -435,8 +434,8 @@ def _target_metric(run: Run, when: str, name: str) -> float | None:
     return run.data.metrics.get(f"adapt/{when}_target_{name}")
 
 
-def table5(client: MlflowClient, preset: str, paper: dict) -> Table:
-    runs = _settings_runs(client, preset)
+def table5(client: MlflowClient, scope: Scope, paper: dict) -> Table:
+    runs = _settings_runs(client, scope)
     reference = paper.get("complex_scene", {})
     table = Table(
         "Table 5 — predictions on a scene where braking is right",

@@ -1,10 +1,11 @@
 """task=report: the paper's tables and plots from the MLflow store, ours beside the paper's.
 
 Runs are found by their tags (task, preset, model, init, reward setting, study), in any
-experiment, so the report also covers runs made by hand or on a cluster. Writes report.md
-(markdown tables + plots), tables.tex (LaTeX) and the PNGs into `task.output_dir`, and logs
-them as the artifacts of a run in experiment `report`, browsable in the UI beside the runs
-they were built from.
+experiment, so the report also covers runs made by hand or on a cluster. It reads the runs of
+`seed` (the study's) only, but for the comparison of search strategies, which reads every
+seed's. Writes report.md (markdown tables + plots), tables.tex (LaTeX) and the PNGs into
+`task.output_dir`, and logs them as the artifacts of a run in experiment `report`, browsable
+in the UI beside the runs they were built from.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from omegaconf import DictConfig
 
 from gfpas.report import claims, figures, tables
 from gfpas.report.paper import paper_results
-from gfpas.report.runs import search_runs
+from gfpas.report.runs import Scope, search_runs
 from gfpas.tracking.git import git_commit
 from gfpas.tracking.run import tracked_run, tracking_uri
 
@@ -37,35 +38,36 @@ def run(cfg: DictConfig) -> dict[str, str]:
 def _write_report(cfg: DictConfig) -> dict[str, str]:
     client = MlflowClient(tracking_uri(cfg))
     preset = cfg.preset.name
+    scope = Scope(preset, cfg.seed)
     paper = paper_results(cfg.paths.paper_results)
     out = Path(cfg.task.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     built = [
-        tables.table2(client, preset, paper),
-        tables.search_table(client, preset),
-        tables.table3(client, preset, paper),
-        tables.table4(client, preset, paper),
-        tables.table5(client, preset, paper),
+        tables.table2(client, scope, paper),
+        tables.search_table(client, scope),
+        tables.table3(client, scope, paper),
+        tables.table4(client, scope, paper),
+        tables.table5(client, scope, paper),
     ]
     plots = figures.adaptation_figures(
-        tables.four_case_runs(client, preset), out, client, cfg.task.reward_window
+        tables.four_case_runs(client, scope), out, client, cfg.task.reward_window
     )
     plots.append(
         figures.noise_ablation_figure(
-            figures.noise_ablation_runs(client, preset),
+            figures.noise_ablation_runs(client, scope),
             out / "fig3b_noise_ablation.png",
             client,
-            f"Noise ablation: Laplace vs Gaussian (preset {preset})",
+            f"Noise ablation: Laplace vs Gaussian (preset {preset}, seed {cfg.seed})",
         )
     )
     plots.append(
-        figures.search_figure(search_runs(client, preset), out / "search_vs_random.png", client)
+        figures.search_figure(search_runs(client, scope), out / "search_vs_random.png", client)
     )
     commit, dirty = git_commit()
     header = [
-        f"# gfpas report — preset `{preset}`",
+        f"# gfpas report — {scope}",
         "",
-        f"Made by `python -m gfpas task=report preset={preset}` on "
+        f"Made by `python -m gfpas task=report preset={preset} seed={cfg.seed}` on "
         f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC from the MLflow store `{tracking_uri(cfg)}`, "
         f"code at commit `{commit[:10]}`{' (with local changes)' if dirty else ''}. Every "
         "figure below comes from a run in that store (run ids in the last column); the paper's "
@@ -78,7 +80,7 @@ def _write_report(cfg: DictConfig) -> dict[str, str]:
         "",
     ]
     body = [
-        claims.markdown(claims.all_claims(client, preset), preset),
+        claims.markdown(claims.all_claims(client, scope), scope),
         *(t.markdown() for t in built),
     ]
     images = [f"![{p.stem}]({p.name})\n" for p in plots]
