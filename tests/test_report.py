@@ -17,7 +17,14 @@ from mlflow.tracking import MlflowClient
 
 from gfpas.pipeline import stages
 from gfpas.report import figures
-from gfpas.report.runs import Scope, finished_runs, metric_history, resume_chain, search_runs
+from gfpas.report.runs import (
+    Scope,
+    finished_runs,
+    metric_history,
+    resume_chain,
+    search_runs,
+    settings_note,
+)
 from gfpas.report.table import Table, fmt, latex_escape
 from gfpas.schema import preset_names
 from gfpas.tasks import run_task
@@ -338,6 +345,26 @@ def test_a_report_of_one_seed_reads_only_that_seeds_runs(store):
     assert sorted(found(Scope("smoke"))) == sorted(by_seed[0] + by_seed[1])
     assert found(Scope("quick", seed=0)) == []
     assert str(Scope("smoke", seed=1)) == "preset `smoke`, seed 1"
+
+
+def test_the_tables_say_how_each_adaptation_searched(store):
+    experiment = store.create_experiment("four_case")
+
+    def adapted(**params: str) -> Run:
+        run_id = store.create_run(experiment).info.run_id
+        for key, value in params.items():
+            store.log_param(run_id, key.replace("__", "."), value)
+        return store.get_run(run_id)
+
+    default = {"optimizer__population": "4", "optimizer__a": "0.04", "task__last_layers": "None"}
+    head = {**default, "task__last_layers": "1", "optimizer__population": "16"}
+    note = settings_note([("(1)", adapted(**default)), ("(2)", adapted(**head)),
+                          ("(3)", adapted(**default))])  # fmt: skip
+    first, second = note.removeprefix("Adapted with: ").split("; ")
+    assert first.startswith(
+        "(1), (3): `task.last_layers=null optimizer.population=4 optimizer.a=0.04"
+    )
+    assert second.startswith("(2): `task.last_layers=1 optimizer.population=16 optimizer.a=0.04")
 
 
 def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monkeypatch):

@@ -115,6 +115,41 @@ def networks_note(runs: list[Run]) -> str:
     return "Networks: " + "; ".join(f"{net} = {how}" for net, how in played) + "."
 
 
+# What sets how an adaptation run searched, beyond its model, init and reward: the layers it
+# adapted, its pairs a step, its step size and how its noise was sized.
+ADAPTATION_KEYS = (
+    "task.last_layers",
+    "optimizer.population",
+    "optimizer.a",
+    "optimizer.noise",
+    "task.perturbation",
+    "optimizer.scale",
+    "task.action_change_pct",
+)
+
+
+def adaptation_setting(run: Run) -> str:
+    """`run`'s ADAPTATION_KEYS as overrides (null: not set, as Hydra writes it)."""
+    params = run.data.params
+    return " ".join(
+        f"{key}={'null' if params.get(key) in (None, 'None') else params[key]}"
+        for key in ADAPTATION_KEYS
+    )
+
+
+def settings_note(labelled: list[tuple[str, Run]]) -> str:
+    """A table note saying how the adaptation runs behind `labelled` (label, run) searched:
+    one line per setting, with the labels of the runs that share it."""
+    by_setting: dict[str, list[str]] = {}
+    for label, run in labelled:
+        by_setting.setdefault(adaptation_setting(run), []).append(label)
+    return (
+        "Adapted with: "
+        + "; ".join(f"{', '.join(labels)}: `{setting}`" for setting, labels in by_setting.items())
+        + "."
+    )
+
+
 # How a search setting's strategy names its successive-halving screen: "random + halving (1
 # epochs, keep 0.25)".
 HALVING = " + halving ("

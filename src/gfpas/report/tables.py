@@ -23,6 +23,7 @@ from gfpas.report.runs import (
     newest_by,
     origin,
     search_runs,
+    settings_note,
     tag,
 )
 from gfpas.report.table import Table, fmt
@@ -352,6 +353,9 @@ def table3(client: MlflowClient, scope: Scope, paper: dict) -> Table:
         )
     if runs:
         table.notes.append(networks_note(list(runs.values())))
+        table.notes.append(
+            settings_note([(f"({n})", runs[case]) for n, case in enumerate(cases, 1)])
+        )
     return table
 
 
@@ -371,6 +375,13 @@ def _settings_runs(client: MlflowClient, scope: Scope) -> dict:
     return newest_by(
         finished_runs(client, "adapt", scope, f"tags.`{tag_names.INIT}` = 'demo'"),
         lambda r: (network(r), tag(r, tag_names.REWARD_ON)),
+    )
+
+
+def _reward_settings_note(runs: dict) -> str:
+    """How the runs of Tables 4-5 (by model and reward setting) searched."""
+    return settings_note(
+        [(f"{model} {reward}", run) for (model, reward), run in sorted(runs.items())]
     )
 
 
@@ -425,6 +436,7 @@ def table4(client: MlflowClient, scope: Scope, paper: dict) -> Table:
         )
     if runs:
         table.notes.append(networks_note(list(runs.values())))
+        table.notes.append(_reward_settings_note(runs))
     return table
 
 
@@ -468,4 +480,5 @@ def table5(client: MlflowClient, scope: Scope, paper: dict) -> Table:
             table.rows.append([model, label, *cells, *(fmt(v, ".3f") for v in paper_cells)])
     if runs:
         table.notes.append(networks_note(list(runs.values())))
+        table.notes.append(_reward_settings_note(runs))
     return table
