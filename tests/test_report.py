@@ -356,15 +356,28 @@ def test_the_tables_say_how_each_adaptation_searched(store):
             store.log_param(run_id, key.replace("__", "."), value)
         return store.get_run(run_id)
 
-    default = {"optimizer__population": "4", "optimizer__a": "0.04", "task__last_layers": "None"}
-    head = {**default, "task__last_layers": "1", "optimizer__population": "16"}
+    default = {
+        "optimizer__population": "4",
+        "optimizer__a": "0.04",
+        "optimizer__scale": "0.1",
+        "task__last_layers": "None",
+        "task__action_change_pct": "None",
+    }
+    head = {
+        **default,
+        "task__last_layers": "1",
+        "optimizer__population": "16",
+        "task__action_change_pct": "3.4",
+    }
     note = settings_note([("(1)", adapted(**default)), ("(2)", adapted(**head)),
                           ("(3)", adapted(**default))])  # fmt: skip
     first, second = note.removeprefix("Adapted with: ").split("; ")
-    assert first.startswith(
-        "(1), (3): `task.last_layers=null optimizer.population=4 optimizer.a=0.04"
-    )
-    assert second.startswith("(2): `task.last_layers=1 optimizer.population=16 optimizer.a=0.04")
+    assert first.startswith("(1), (3): `task.iterations=null task.last_layers=null")
+    assert "optimizer.population=4 " in first and "optimizer.scale=0.1 " in first
+    assert first.endswith("task.action_change_pct=null`")
+    # A calibrated noise scale: optimizer.scale was not used, so the note leaves it out.
+    assert "task.last_layers=1 " in second and "optimizer.population=16 " in second
+    assert "optimizer.scale" not in second and second.endswith("task.action_change_pct=3.4`.")
 
 
 def test_the_search_comparison_averages_each_strategy_over_its_seeds(store, monkeypatch):

@@ -115,26 +115,30 @@ def networks_note(runs: list[Run]) -> str:
     return "Networks: " + "; ".join(f"{net} = {how}" for net, how in played) + "."
 
 
-# What sets how an adaptation run searched, beyond its model, init and reward: the layers it
-# adapted, its pairs a step, its step size and how its noise was sized.
+# What sets how an adaptation run searched, beyond its model, init and reward: its budget,
+# the layers it adapted, its estimator, pairs a step and step rule, and how its noise was
+# sized. Not every key (the safeguard's, the episodes' are the run's config artifact).
 ADAPTATION_KEYS = (
+    "task.iterations",
     "task.last_layers",
+    "optimizer.estimator",
     "optimizer.population",
+    "optimizer.step",
     "optimizer.a",
     "optimizer.noise",
     "task.perturbation",
     "optimizer.scale",
     "task.action_change_pct",
 )
+# With the noise calibrated to a share of the action range, optimizer.scale is not used.
+CALIBRATED = "task.action_change_pct"
 
 
 def adaptation_setting(run: Run) -> str:
     """`run`'s ADAPTATION_KEYS as overrides (null: not set, as Hydra writes it)."""
-    params = run.data.params
-    return " ".join(
-        f"{key}={'null' if params.get(key) in (None, 'None') else params[key]}"
-        for key in ADAPTATION_KEYS
-    )
+    params = {k: None if v == "None" else v for k, v in run.data.params.items()}
+    keys = [k for k in ADAPTATION_KEYS if not (k == "optimizer.scale" and params.get(CALIBRATED))]
+    return " ".join(f"{k}={'null' if params.get(k) is None else params[k]}" for k in keys)
 
 
 def settings_note(labelled: list[tuple[str, Run]]) -> str:

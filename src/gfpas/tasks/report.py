@@ -28,7 +28,7 @@ log = logging.getLogger(__name__)
 
 
 def run(cfg: DictConfig) -> dict[str, str]:
-    with tracked_run(cfg, run_name=f"report-{cfg.preset.name}") as run_id:
+    with tracked_run(cfg, run_name=f"report-{cfg.preset.name}-seed{cfg.seed}") as run_id:
         written = _write_report(cfg)
         if run_id is not None:
             mlflow.log_artifacts(str(Path(cfg.task.output_dir)), "report")
