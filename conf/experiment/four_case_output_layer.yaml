@@ -2,9 +2,9 @@
 # The four-case study (experiment four_case: bojarski / large × random / demonstration init,
 # adapted in the target domain) adapting only each policy's output layer, with 16 pairs a step
 # and the noise calibrated to move the starting policy's actions by 3.4 % of their range.
-# Why these values, and what they did at standard (seed 0, 20 iterations): docs/adaptation.md,
-# "The four-case study on the output layer".
-#   python -m gfpas +experiment=four_case_output_layer preset=standard preset.adapt_iterations=20 -m
+# Why these values, and what they did at standard (seed 0, 20 and 30 iterations):
+# docs/adaptation.md, "The four-case study on the output layer".
+#   python -m gfpas +experiment=four_case_output_layer preset=standard preset.adapt_iterations=30 -m
 defaults:
   - four_case
   - _self_
