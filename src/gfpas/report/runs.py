@@ -136,9 +136,17 @@ CALIBRATED = "task.action_change_pct"
 
 def adaptation_setting(run: Run) -> str:
     """`run`'s ADAPTATION_KEYS as overrides (null: not set, as Hydra writes it)."""
-    params = {k: None if v == "None" else v for k, v in run.data.params.items()}
-    keys = [k for k in ADAPTATION_KEYS if not (k == "optimizer.scale" and params.get(CALIBRATED))]
-    return " ".join(f"{k}={'null' if params.get(k) is None else params[k]}" for k in keys)
+
+    def value(key: str) -> str:
+        logged = run.data.params.get(key, "None")  # None is logged as the string "None"
+        return "null" if logged == "None" else logged
+
+    calibrated = value(CALIBRATED) != "null"
+    return " ".join(
+        f"{key}={value(key)}"
+        for key in ADAPTATION_KEYS
+        if not (calibrated and key == "optimizer.scale")
+    )
 
 
 def settings_note(labelled: list[tuple[str, Run]]) -> str:
