@@ -632,6 +632,20 @@ def test_the_policy_family_matches_the_model_it_came_from():
     assert np.allclose(actions, np.clip(direct, [-1, 0, 0], [1, 1, 1]), atol=1e-5)
 
 
+def test_loading_weights_copies_them_into_the_models_own_parameters():
+    """A parameter left as a view of the loaded vector aliases the caller's array and sits at
+    another memory alignment, where convolutions sum in another order (a BC checkpoint drove
+    other episodes into crashes that way): load copies, as a checkpoint load does."""
+    family = tiny_family()
+    storages = [p.untyped_storage().data_ptr() for p in family.model.parameters()]
+    weights = family.flat() + 1.0
+    loaded = weights.copy()
+    model = family.load(weights)
+    assert [p.untyped_storage().data_ptr() for p in model.parameters()] == storages
+    weights[:] = 0.0  # the caller's array stays the caller's
+    assert np.array_equal(family.flat(), loaded)
+
+
 # --- the task end to end --------------------------------------------------------------------
 
 
@@ -669,9 +683,15 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
     root = ensure_dataset(cfg.task.bc.data, cfg.seed, cfg.paths.data_dir, cfg.progress_every_s)
     test = DemoDataModule(root, batch_size=256).test_dataloader()
     target = OmegaConf.to_container(cfg.task.bc.data.target, resolve=True)
-    target = as_domain({**target, "episode_s": cfg.task.episode_s})
-    scene = stalled_car_frame(target, cfg.task.scene_condition)
+    scene = stalled_car_frame(
+        as_domain({**target, "episode_s": cfg.task.episode_s}), cfg.task.scene_condition
+    )
+    # The closed-loop test drives task=evaluate's target episodes, at the domain's own length.
+    evaluated = make_cfg("task=evaluate", "domain=target", "preset=smoke")
+    assert cfg.task.target_test_episodes == evaluated.task.episodes
+    assert target == OmegaConf.to_container(evaluated.domain, resolve=True)
     initial = BehaviouralCloning.load_from_checkpoint(bc_dir / "last.ckpt", weights_only=True)
+    rewards = {}
     for when, policy in (("initial", initial), ("final", adapted)):
         for name, loss in policy.split_losses(test).items():
             assert metrics[f"adapt/{when}_test_{name}_mse"] == pytest.approx(loss), (when, name)
@@ -679,9 +699,16 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
         prediction = family.act(family.flat()[None], scene[None])[0]
         for index, label in enumerate(LABELS):
             assert metrics[f"adapt/{when}_scene_{label}"] == pytest.approx(prediction[index])
-        driven = drive_policy(policy, target, cfg.task.target_test_episodes, cfg.seed).metrics
-        assert metrics[f"adapt/{when}_target_reward_pct"] == pytest.approx(driven["reward_pct"])
-        assert metrics[f"adapt/{when}_target_km"] == pytest.approx(driven["km"])
+        driven = drive_policy(policy, target, cfg.task.target_test_episodes, cfg.seed)
+        assert metrics[f"adapt/{when}_target_reward_pct"] == pytest.approx(
+            driven.metrics["reward_pct"]
+        )
+        assert metrics[f"adapt/{when}_target_km"] == pytest.approx(driven.metrics["km"])
+        rewards[when] = np.array([episode.reward_pct for episode in driven.episodes])
+    gain = rewards["final"] - rewards["initial"]
+    assert metrics["adapt/target_reward_gain_pct"] == pytest.approx(gain.mean())
+    assert metrics["adapt/target_episodes_better"] == np.count_nonzero(gain > 0)
+    assert metrics["adapt/target_episodes_worse"] == np.count_nonzero(gain < 0)
     # Table 4's BC column is Table 2's test loss of the same checkpoint, on the same split.
     result = json.loads((bc_dir / trained.RESULT_FILE).read_text())
     assert metrics["adapt/initial_test_total_mse"] == pytest.approx(
@@ -773,3 +800,30 @@ def test_a_calibrated_scale_moves_the_actions_by_the_share_asked_for(make_cfg):
     assert np.array_equal(family.flat(), parameterisation.origin)
     with pytest.raises(ValueError, match=r"task\.action_change_pct=0\.0 is not allowed"):
         schema.validate(make_cfg(*ADAPT, "task.action_change_pct=0"))
+
+
+def test_the_adapted_policys_gain_is_paired_episode_by_episode():
+    """Both policies drive the same target test episodes: the gain is taken per episode, and
+    an episode both drive alike counts as neither better nor worse."""
+    from gfpas.report.claims import paired_gain_text
+    from gfpas.tasks.adapt import paired_gain
+
+    gain = paired_gain(np.array([50.0, 100.0, 80.0, 20.0]), np.array([60.0, 100.0, 70.0, 60.0]))
+    se = np.std([10.0, 0.0, -10.0, 40.0], ddof=1) / 2
+    assert gain == {
+        "target_reward_gain_pct": pytest.approx(10.0),
+        "target_reward_gain_se_pct": pytest.approx(se),
+        "target_episodes_better": 2,
+        "target_episodes_worse": 1,
+    }
+    metrics = {
+        "adapt/initial_target_reward_pct": 62.5,
+        "adapt/final_target_reward_pct": 72.5,
+        **{f"adapt/{k}": v for k, v in gain.items()},
+    }
+    assert paired_gain_text(metrics) == f"+10.0 ± {se:.1f} points, 2 episodes better / 1 worse"
+    # A run from before the paired gain was logged: the difference of the means alone.
+    old = {
+        k: metrics[k] for k in ("adapt/initial_target_reward_pct", "adapt/final_target_reward_pct")
+    }
+    assert paired_gain_text(old) == "+10.0 points"

@@ -30,4 +30,3 @@ search_child_val_frames: null
 adapt_iterations: 2000
 adapt_episode_s: 300.0
 adapt_centre_episodes: 10
-adapt_test_episodes: 20

@@ -28,4 +28,3 @@ search_child_val_frames: 400
 adapt_iterations: 15
 adapt_episode_s: 20.0
 adapt_centre_episodes: 6
-adapt_test_episodes: 20

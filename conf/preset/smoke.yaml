@@ -27,4 +27,3 @@ search_child_val_frames: 32
 adapt_iterations: 2
 adapt_episode_s: 2.0
 adapt_centre_episodes: 1
-adapt_test_episodes: 1

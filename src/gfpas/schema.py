@@ -134,8 +134,6 @@ class PresetConfig:
     adapt_iterations: int = MISSING
     adapt_episode_s: float = MISSING
     adapt_centre_episodes: int = MISSING
-    # Held-out target episodes driven before and after adaptation (Table 4's driving columns).
-    adapt_test_episodes: int = MISSING
 
     def __post_init__(self) -> None:
         for key in ("es_iterations", "es_dim", "collect_episode_s", "expert_eval_episodes"):

@@ -112,7 +112,7 @@ def demo_adapts(client: MlflowClient, scope: Scope) -> Claim:
         converged = m.get("adapt/converged") == 1.0
         passed = converged and end - start >= ADAPT_GAIN_POINTS
         ok = passed if ok is None else ok and passed
-        held_out = (
+        tested = (
             m.get("adapt/initial_target_reward_pct"),
             m.get("adapt/final_target_reward_pct"),
         )
@@ -120,15 +120,16 @@ def demo_adapts(client: MlflowClient, scope: Scope) -> Claim:
             f"{model}: centre target reward {start:.1f} → {end:.1f} % "
             f"({end - start:+.1f} points), {'converged' if converged else 'not converged'} "
             f"after {m.get('adapt/centre_iterations', 0) - 1:.0f} iterations, "
-            f"{m.get('adapt/total_undone_steps', 0):.0f} steps taken back; held-out target "
-            f"test episodes {fmt(held_out[0], '.1f')} → {fmt(held_out[1], '.1f')} %"
+            f"{m.get('adapt/total_undone_steps', 0):.0f} steps taken back; target test "
+            f"episodes {fmt(tested[0], '.1f')} → {fmt(tested[1], '.1f')} %"
         )
     return Claim(
         "Sec. 4.3 / Table 3",
         "a demonstration-initialised policy adapts to the target domain and converges (our "
         f"bar: the centre's target reward rises ≥ {ADAPT_GAIN_POINTS:.0f} points and reaches "
         "the convergence level; the centre's episodes also decide when it has converged, "
-        "so the held-out test episodes, which decide nothing, are the unselected check)",
+        "so the target test episodes of Table 4, which decide nothing, are the unselected "
+        "check)",
         _verdict(ok),
         "; ".join(parts) or "no four-case runs with demonstrations in this store.",
     )
@@ -159,6 +160,21 @@ def demo_crashes_less(client: MlflowClient, scope: Scope) -> Claim:
     )
 
 
+def paired_gain_text(metrics: dict) -> str:
+    """The adapted policy's gain over BC on the same target test episodes, as text (runs made
+    before the paired gain was logged: the mean difference alone)."""
+    before = metrics.get("adapt/initial_target_reward_pct")
+    after = metrics.get("adapt/final_target_reward_pct")
+    gain = metrics.get("adapt/target_reward_gain_pct")
+    if gain is None:
+        return f"{after - before:+.1f} points"
+    return (
+        f"{gain:+.1f} ± {metrics.get('adapt/target_reward_gain_se_pct', float('nan')):.1f} "
+        f"points, {metrics.get('adapt/target_episodes_better', 0):.0f} episodes better / "
+        f"{metrics.get('adapt/target_episodes_worse', 0):.0f} worse"
+    )
+
+
 def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Claim]:
     runs = _settings_runs(client, scope)
     closed, mse = [], []
@@ -174,8 +190,10 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
         if before is not None and after is not None:
             closed_ok = (after >= before) if closed_ok is None else closed_ok and after >= before
             km = m.get("adapt/initial_target_km"), m.get("adapt/final_target_km")
-            distance = f" ({km[0]:.1f} → {km[1]:.1f} km)" if None not in km else ""
-            closed.append(f"{model} {setting}: {before:.1f} → {after:.1f} %{distance}")
+            distance = f", {km[0]:.1f} → {km[1]:.1f} km" if None not in km else ""
+            closed.append(
+                f"{model} {setting}: {before:.1f} → {after:.1f} % ({paired_gain_text(m)}{distance})"
+            )
         l0, l1 = m.get("adapt/initial_test_total_mse"), m.get("adapt/final_test_total_mse")
         if l0 is not None and l1 is not None:
             mse_ok = (l1 < l0) if mse_ok is None else mse_ok and l1 < l0
@@ -185,7 +203,10 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
             "Table 4 (closed loop)",
             "the adapted policies drive the target at least as well as behavioural cloning",
             _verdict(closed_ok),
-            "target reward % on seeded test episodes (distance driven in them): "
+            "target reward % over the target episodes task=evaluate drives (Table 2's target "
+            "column: the same seeds and length), the BC policy and the adapted one each "
+            "driving every episode (the gain per episode, its mean ± standard error, and the "
+            "episodes driven better / worse; the distance driven in them): "
             + ("; ".join(closed) or "no runs.")
             + " The reward counts steps, not distance: a gain that comes with fewer km is "
             "partly slower driving.",

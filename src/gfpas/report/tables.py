@@ -404,10 +404,11 @@ def table4(client: MlflowClient, scope: Scope, paper: dict) -> Table:
         notes=[
             "Behavioural cloning = the demo-initialised policy before adaptation. The paper "
             "gives the Bojarski model only for reward S+T. Target reward %: closed loop, mean "
-            "reward of the policy before (BC) and after adaptation over the same seeded "
-            "target-domain test episodes (not counted in the lifetime, driven by every "
-            "setting, also S). Target km: the distance driven in those episodes; the reward "
-            "counts steps, not distance, so a policy that drives slower can score higher."
+            "reward of the policy before (BC) and after adaptation over the target episodes "
+            "task=evaluate drives (the seeds and full length of Table 2's target column; not "
+            "counted in the lifetime, driven by every setting, also S). Target km: the "
+            "distance driven in those episodes; the reward counts steps, not distance, so a "
+            "policy that drives slower can score higher."
         ],
     )
     for model in sorted({m for m, _ in runs}):

@@ -30,6 +30,7 @@ from gfpas.demonstrations import ensure_dataset
 from gfpas.device import torch_device
 from gfpas.driving.actions import LABELS
 from gfpas.driving.dataset import DemoSplit
+from gfpas.driving.domains import DomainConfig
 from gfpas.driving.env import as_domain
 from gfpas.driving.scenes import stalled_car_frame
 from gfpas.es.backends import make_backend
@@ -80,22 +81,42 @@ def initial_policy(cfg: DictConfig) -> BehaviouralCloning:
 
 def policy_report(
     family: PolicyFamily, weights: np.ndarray, test_loader, scene, target, episodes, seed
-) -> dict:
+) -> tuple[dict, np.ndarray]:
     """Table 4's test losses and closed-loop target reward, and Table 5's scene predictions,
-    of the policy with `weights`."""
+    of the policy with `weights`; and the reward % of each target episode it drove."""
     model = family.load(weights)
     losses = model.split_losses(test_loader)
     prediction = family.act(weights[None], scene[None])[0]
-    driven = drive_policy(model, target, episodes, seed).metrics
-    return {
+    driven = drive_policy(model, target, episodes, seed)
+    metrics = {
         **{f"test_{name}_mse": value for name, value in losses.items()},
         **{f"scene_{label}": float(prediction[i]) for i, label in enumerate(LABELS)},
-        "target_reward_pct": driven["reward_pct"],
-        "target_crash_free_pct": driven["crash_free_pct"],
+        "target_reward_pct": driven.metrics["reward_pct"],
+        "target_crash_free_pct": driven.metrics["crash_free_pct"],
         # The reward counts steps, not distance: a policy that crawls scores as well as one
         # that drives, so the distance is reported beside it.
-        "target_km": driven["km"],
+        "target_km": driven.metrics["km"],
     }
+    return metrics, np.array([episode.reward_pct for episode in driven.episodes])
+
+
+def paired_gain(before: np.ndarray, after: np.ndarray) -> dict[str, float]:
+    """The adapted policy's reward % minus the BC policy's on the same test episodes: mean,
+    its standard error (episode to episode), and how many episodes each drove better."""
+    gain = after - before
+    se = float(np.std(gain, ddof=1) / np.sqrt(gain.size)) if gain.size > 1 else float("nan")
+    return {
+        "target_reward_gain_pct": float(gain.mean()),
+        "target_reward_gain_se_pct": se,
+        "target_episodes_better": int(np.count_nonzero(gain > 0)),
+        "target_episodes_worse": int(np.count_nonzero(gain < 0)),
+    }
+
+
+def target_test_domain(cfg: DictConfig) -> DomainConfig:
+    """The target domain as `task=evaluate domain=target` drives it (its full episode length,
+    not task.episode_s): Table 4's closed-loop test drives that task's episodes."""
+    return as_domain(OmegaConf.to_container(cfg.task.bc.data.target, resolve=True))
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
@@ -114,6 +135,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         )
         for name in REWARD_DOMAINS
     }
+    test_domain = target_test_domain(cfg)
     container = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
     keys = ("model", "task", "optimizer", "seed")
     state_dir = Path(cfg.paths.state_dir) / "adapt" / identity(cfg, keys)
@@ -151,11 +173,11 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             family,
             test_loader=test_loader,
             scene=scene,
-            target=domains["target"],
+            target=test_domain,
             episodes=task.target_test_episodes,
             seed=cfg.seed,
         )
-        before = report(theta0)
+        before, before_rewards = report(theta0)
         optimizer_cfg = OmegaConf.to_object(cfg.optimizer)
         # The noise scale (calibrated when task.action_change_pct asks for an effect) and how
         # far it moves the starting policy's actions, measured either way.
@@ -204,11 +226,14 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                 observe=log_adapt_record,
             )
         adapted = parameterisation.weights(state.theta)
-        after = report(adapted)
+        after, after_rewards = report(adapted)
         policy = family.load(adapted)
         save_policy(policy, state_dir / ADAPTED_POLICY)
         log_policy(policy, registered_policy_name(cfg), version_tags(cfg))
         metrics = _final_metrics(lifetime, state.wall_time_s, plan, before, after, parameterisation)
+        metrics.update(
+            {f"adapt/{k}": v for k, v in paired_gain(before_rewards, after_rewards).items()}
+        )
         log_metrics(metrics)
     log.info(
         "adapt %s (%s, %s): converged=%s, %d crashes and %d lane violations in %d episodes; "

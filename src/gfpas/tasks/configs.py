@@ -334,9 +334,12 @@ class AdaptTaskConfig:
     # range on average, measured on `calibration_frames` validation frames (adapt/calibration.py).
     action_change_pct: float | None = None
     calibration_frames: int = 32
-    # Seeded target-domain episodes driven before and after adaptation by every setting
-    # (Table 4's closed-loop columns); a test, not counted in the lifetime.
-    target_test_episodes: int = "${preset.adapt_test_episodes}"  # type: ignore[assignment]
+    # Target-domain episodes driven before and after adaptation by every setting (Table 4's
+    # closed-loop columns); a test, not counted in the lifetime. They are the episodes
+    # `task=evaluate domain=target` drives (its seeds, the domain's full episode length, not
+    # episode_s), so the BC policy's figures are Table 2's target column and each episode is
+    # driven by both policies: the gain is paired, episode by episode.
+    target_test_episodes: int = "${preset.evaluate_episodes}"  # type: ignore[assignment]
     episode_s: float = "${preset.adapt_episode_s}"  # type: ignore[assignment]
     iterations: int = "${preset.adapt_iterations}"  # type: ignore[assignment]
     convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)

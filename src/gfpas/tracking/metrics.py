@@ -164,6 +164,12 @@ METRICS: dict[str, str] = {
     "adapt/total_env_steps": "Environment steps over the whole run.",
     "adapt/total_driving_time_s": "Simulated driving time (s) over the whole run.",
     "adapt/total_wall_time_s": "Wall-clock seconds over the whole run.",
+    "adapt/target_reward_gain_pct": "Mean over the target test episodes of the adapted "
+    "policy's reward % minus the starting policy's on the same episode.",
+    "adapt/target_reward_gain_se_pct": "Standard error of that mean (episode to episode).",
+    "adapt/target_episodes_better": "Target test episodes the adapted policy drove for more "
+    "reward than the starting policy.",
+    "adapt/target_episodes_worse": "Target test episodes it drove for less.",
 }
 # task=adapt, once at the end, if it converged: the lifetime totals at convergence (Table 3).
 for _key, _what in (
@@ -189,8 +195,9 @@ for _when, _which in (("initial", "the starting policy"), ("final", "the adapted
             f"Predicted {_label} of {_which} on the stalled-car scene (braking is right)."
         )
     METRICS[f"adapt/{_when}_target_reward_pct"] = (
-        f"Closed-loop mean reward % of {_which} over the seeded target-domain test episodes "
-        "(task.target_test_episodes; not counted in the lifetime)."
+        f"Closed-loop mean reward % of {_which} over the target-domain test episodes "
+        "(task.target_test_episodes of task=evaluate's, full length; not counted in the "
+        "lifetime)."
     )
     METRICS[f"adapt/{_when}_target_crash_free_pct"] = (
         f"Percent of those target test episodes {_which} drove without a crash."
