@@ -207,7 +207,7 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
             "column: the same seeds and length), the BC policy and the adapted one each "
             "driving every episode (the gain per episode, its mean ± standard error, and the "
             "episodes driven better / worse; the distance driven in them): "
-            + ("; ".join(closed) or "no runs.")
+            + ("; ".join(closed) + "." if closed else "no runs.")
             + " The reward counts steps, not distance: a gain that comes with fewer km is "
             "partly slower driving.",
         ),
@@ -217,7 +217,7 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
             "1e-5 to 1e-4)",
             _verdict(mse_ok),
             "target test total MSE, BC → adapted: "
-            + ("; ".join(mse) or "no runs.")
+            + ("; ".join(mse) + "." if mse else "no runs.")
             + " The driving reward does not pull toward the demonstrator's labels, so a "
             "policy can drive better and imitate worse.",
         ),
