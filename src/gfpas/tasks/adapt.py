@@ -116,7 +116,7 @@ def paired_gain(before: np.ndarray, after: np.ndarray) -> dict[str, float]:
 def target_test_domain(cfg: DictConfig) -> DomainConfig:
     """The target domain as `task=evaluate domain=target` drives it (its full episode length,
     not task.episode_s): Table 4's closed-loop test drives that task's episodes."""
-    return as_domain(OmegaConf.to_container(cfg.task.bc.data.target, resolve=True))
+    return as_domain(cfg.task.bc.data.target)
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
