@@ -42,7 +42,7 @@ from gfpas.models.cloning import BehaviouralCloning
 from gfpas.models.closed_loop import drive_policy
 from gfpas.models.data import DemoDataModule
 from gfpas.tasks import run_task
-from gfpas.tasks.adapt import initial_policy
+from gfpas.tasks.adapt import _final_metrics, initial_policy
 
 ADAPT = [
     "task=adapt",
@@ -125,6 +125,17 @@ def test_convergence_is_the_centre_reaching_the_level():
     assert not has_converged(94.9, cfg)
     with pytest.raises(ValueError, match=r"task\.convergence\.window=0"):
         ConvergenceConfig(window=0)
+
+
+def test_a_run_converged_at_its_start_logs_no_averaged_member_reward():
+    plan = AdaptPlan(("target",), 1, 2, 10, ConvergenceConfig(window=2), True, SafeguardConfig())
+    weights = Parameterisation(origin=np.zeros(3), scale=np.ones(3))
+    life = Lifetime(centre_rewards=[97.0], kept_rewards=[97.0])
+    life.add([episode(97)], centre=True)
+    assert "adapt/final_averaged_reward_pct" not in _final_metrics(life, 1.0, plan, {}, {}, weights)
+    life.add([episode(50), episode(80), episode(90)])
+    metrics = _final_metrics(life, 1.0, plan, {}, {}, weights)
+    assert metrics["adapt/final_averaged_reward_pct"] == pytest.approx(85.0)
 
 
 class ScriptedBackend:

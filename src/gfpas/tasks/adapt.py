@@ -332,9 +332,6 @@ def _final_metrics(
         "adapt/params": parameterisation.origin.size,
         "adapt/adapted_params": int(np.count_nonzero(parameterisation.scale)),
         "adapt/converged": float(at is not None),
-        "adapt/final_averaged_reward_pct": averaged_reward(
-            lifetime.episode_rewards, plan.convergence.window
-        ),
         "adapt/initial_centre_reward_pct": lifetime.centre_rewards[0],
         "adapt/final_centre_reward_pct": lifetime.kept_rewards[-1],
         "adapt/last_driven_centre_reward_pct": lifetime.centre_rewards[-1],
@@ -349,6 +346,11 @@ def _final_metrics(
         "adapt/total_driving_time_s": counters.driving_time_s,
         "adapt/total_wall_time_s": wall_time_s,
     }
+    if lifetime.episode_rewards:
+        # Absent, not NaN, where no perturbed policy drove (converged at iteration 0).
+        metrics["adapt/final_averaged_reward_pct"] = averaged_reward(
+            lifetime.episode_rewards, plan.convergence.window
+        )
     if at is not None:
         metrics.update({f"adapt/until_convergence_{k}": v for k, v in at.items()})
     metrics.update({f"adapt/initial_{k}": v for k, v in before.items()})

@@ -128,8 +128,9 @@ METRICS: dict[str, str] = {
     "coordinates (with layer_relative perturbations: in units of each layer's weight RMS).",
     "adapt/reward_pct": "Mean reward % of the iteration's perturbed policies (their score).",
     "adapt/best_member_reward_pct": "Highest reward % among the iteration's perturbed policies.",
-    "adapt/averaged_reward_pct": "Mean reward % of the last `convergence.window` episodes "
-    "(what convergence is judged on; the paper's averaged reward per episode).",
+    "adapt/averaged_reward_pct": "Mean reward % of the last `convergence.window` perturbed-"
+    "policy episodes (the paper's averaged reward per episode; convergence is judged on the "
+    "centre's reward % instead).",
     "adapt/cumulative_crashes": "Crashes (collisions + off-road) over the lifetime so far.",
     "adapt/cumulative_lane_violations": "Lane-violation events over the lifetime so far.",
     "adapt/episodes": "Episodes driven over the lifetime so far.",
@@ -148,7 +149,8 @@ METRICS: dict[str, str] = {
     "adapt/start_action_change_pct": "Mean |Δaction| of the starting policy's perturbed copies "
     "(θ ± scale·Δ) on validation frames, in % of each action's range, at that scale.",
     "adapt/converged": "1 if the centre's reward % reached the convergence level, else 0.",
-    "adapt/final_averaged_reward_pct": "Averaged reward % of the last window at the end.",
+    "adapt/final_averaged_reward_pct": "Averaged reward % of the last window at the end "
+    "(absent when no perturbed policy drove: converged at iteration 0).",
     "adapt/initial_centre_reward_pct": "Centre reward % of the starting policy (iteration 0).",
     "adapt/final_centre_reward_pct": "Centre reward % of the final policy (the centre kept "
     "last: with the safeguard, not necessarily the last one driven).",
