@@ -8,9 +8,13 @@ only.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import shutil
+import signal
 import socket
 import tempfile
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -38,7 +42,7 @@ except FileNotFoundError:
 
 
 @pytest.fixture(scope="module")
-def server():
+def running():
     if not HAVE_POSTGRES:
         pytest.skip("PostgreSQL's server binaries are not installed")
     # PostgreSQL runs as the postgres user when the tests run as root: its data directory
@@ -50,11 +54,16 @@ def server():
     process = instance.start_mlflow()
     try:
         instance.wait_until_up(process)
-        yield instance
+        yield instance, process
     finally:
         tracking_server.stop(process)
         instance.stop_database()
         shutil.rmtree(root, ignore_errors=True)
+
+
+@pytest.fixture
+def server(running):
+    return running[0]
 
 
 def write_runs(uri: str, experiment: str, writer: int) -> list[str]:
@@ -193,3 +202,79 @@ def test_a_tag_write_failing_for_another_reason_is_not_hidden():
 
     with pytest.raises(RuntimeError, match="permission denied"):
         _set_experiment_tag(Refusing(), "1", "mlflow.note.content", "mine")
+
+
+def children(pid: int) -> list[int]:
+    return [int(child) for child in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+
+
+def uvicorn_workers(mlflow_process) -> list[int]:
+    """The worker processes under `mlflow server`'s uvicorn supervisor."""
+    (supervisor,) = [
+        child
+        for child in children(mlflow_process.pid)
+        if b"uvicorn" in Path(f"/proc/{child}/cmdline").read_bytes()
+    ]
+    return sorted(children(supervisor))
+
+
+# Longer than uvicorn's default worker healthcheck (5 s), after which its supervisor kills a
+# worker that has not answered, and with it the connections that worker holds.
+STALL_S = 8.0
+
+
+def test_a_write_waiting_on_a_stalled_worker_is_answered_not_reset(running):
+    # What CI met under load: a worker that could not answer the supervisor's healthcheck in
+    # time was killed, and the run a writer was creating on its connection was reset. A
+    # create-run is not retried by MLflow's client (it could create the run twice).
+    from mlflow.tracking import MlflowClient
+
+    instance, process = running
+    client = MlflowClient(instance.uri)
+    experiment_id = client.create_experiment("stalled_worker")  # a keep-alive connection
+    workers = uvicorn_workers(process)
+    outcome: dict[str, object] = {}
+
+    def create_run() -> None:
+        try:
+            outcome["run_id"] = client.create_run(experiment_id).info.run_id
+        except Exception as error:  # reported by the assertion below
+            outcome["error"] = error
+
+    for pid in workers:
+        os.kill(pid, signal.SIGSTOP)
+    writer = threading.Thread(target=create_run)
+    try:
+        writer.start()
+        time.sleep(STALL_S)
+    finally:
+        for pid in workers:
+            try:
+                os.kill(pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass  # killed by the supervisor: the assertions below say so
+    writer.join(timeout=60)
+    assert "error" not in outcome, outcome.get("error")
+    assert client.get_run(outcome["run_id"]).info.experiment_id == experiment_id
+    assert uvicorn_workers(process) == workers  # none was killed and replaced
+
+
+IDLE_S = 8.0  # longer than uvicorn's default keep-alive timeout (5 s)
+
+
+def test_a_connection_idle_past_uvicorns_default_keep_alive_stays_open(server):
+    # A server closing an idle connection resets a request the client sends on it just then;
+    # MLflow's client resends most writes, but not a create-run.
+    import http.client
+
+    connection = http.client.HTTPConnection("127.0.0.1", server.port, timeout=30)
+    try:
+        connection.request("GET", "/health")
+        assert connection.getresponse().read() == b"OK"
+        local_port = connection.sock.getsockname()[1]
+        time.sleep(IDLE_S)
+        connection.request("GET", "/health")
+        assert connection.getresponse().read() == b"OK"
+        assert connection.sock.getsockname()[1] == local_port  # the same connection, reused
+    finally:
+        connection.close()

@@ -33,6 +33,12 @@ from pathlib import Path
 DEFAULT_PG_BIN = Path("/usr/lib/postgresql/15/bin")
 DATABASE = "mlflow"
 ROLE = "gfpas"
+# MLflow's client does not resend a create-run whose connection broke (the run may exist), so
+# the server must not break connections a writer still uses. uvicorn's defaults did, under
+# load: a worker busy past its 5-s healthcheck is killed with every connection it holds, and a
+# connection idle for 5 s is closed, which resets a request sent just then. A writer's
+# create-run connection idles about that long while the run logs its metrics on another.
+UVICORN_OPTS = "--timeout-keep-alive 75 --timeout-worker-healthcheck 60"
 
 
 def pg_bin() -> Path:
@@ -119,6 +125,7 @@ class TrackingServer:
             "--backend-store-uri", self.backend_store_uri,
             "--serve-artifacts", "--artifacts-destination", artifacts.resolve().as_uri(),
             "--host", "127.0.0.1", "--port", str(self.port), "--workers", str(self.workers),
+            "--uvicorn-opts", UVICORN_OPTS,
         ]  # fmt: skip
         return subprocess.Popen(command, start_new_session=True)
 
