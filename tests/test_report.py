@@ -347,6 +347,41 @@ def test_a_report_of_one_seed_reads_only_that_seeds_runs(store):
     assert str(Scope("smoke", seed=1)) == "preset `smoke`, seed 1"
 
 
+def test_runs_of_a_stand_in_changed_since_its_bc_run_stay_out_of_the_tables(store):
+    from gfpas.report.tables import bc_evaluations, four_case_runs
+    from gfpas.tracking import tags
+
+    experiment = store.create_experiment("study")
+
+    def finished(task: str, dropout_keep: str, **run_tags: str) -> str:
+        run_id = store.create_run(
+            experiment, tags={tags.TASK: task, tags.PRESET: "smoke", tags.MODEL: "large",
+                              **run_tags},
+        ).info.run_id  # fmt: skip
+        store.log_param(run_id, "model.conv.1.dropout_keep", dropout_keep)
+        store.set_terminated(run_id, "FINISHED")
+        return run_id
+
+    four_case = {tags.REWARD_ON: "T"}
+    finished("bc", "1.0")
+    finished("adapt", "1.0", **four_case, **{tags.INIT: "random"})
+    finished("adapt", "1.0", **four_case, **{tags.INIT: "demo"})
+    finished("evaluate", "1.0", **{tags.POLICY_SOURCE: "bc", tags.DOMAIN: "target"})
+    # The stand-in changes (dropout after its second convolution) and is trained again; a
+    # param only the new runs log (one added to the schema since) does not tell them apart.
+    retrained = finished("bc", "0.7")
+    store.log_param(retrained, "model.searched_by", "None")
+    adapted = finished("adapt", "0.7", **four_case, **{tags.INIT: "demo"})
+    scope = Scope("smoke")
+    assert {k: r.info.run_id for k, r in four_case_runs(store, scope).items()} == {
+        ("large", "demo"): adapted  # the old network's random case is not the new one's
+    }
+    assert bc_evaluations(store, scope) == {}  # the new network is not driven yet
+    # With the old network's BC run the newest, its runs are the tables' again.
+    finished("bc", "1.0")
+    assert {k[1] for k in four_case_runs(store, scope)} == {"random", "demo"}
+
+
 def test_the_tables_say_how_each_adaptation_searched(store):
     experiment = store.create_experiment("four_case")
 

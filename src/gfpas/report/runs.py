@@ -101,6 +101,26 @@ def network(run: Run) -> str:
     return tag(run, tag_names.PAPER_NETWORK) or tag(run, tag_names.MODEL)
 
 
+def model_params(run: Run) -> dict[str, str]:
+    """The run's model config, as its `model.*` params."""
+    return {key: value for key, value in run.data.params.items() if key.startswith("model.")}
+
+
+def same_model(run: Run, other: Run) -> bool:
+    """Whether two runs' models are one network: no `model.*` param that both logged differs
+    (a key only one logged, added to the schema in between, does not tell them apart)."""
+    mine, theirs = model_params(run), model_params(other)
+    return all(mine[key] == theirs[key] for key in mine.keys() & theirs.keys())
+
+
+def of_trained_models(runs: list[Run], trained: dict[Hashable, Run]) -> list[Run]:
+    """`runs` less those whose model is not the one its network's BC run in `trained` (by
+    network) trained: after a stand-in changes, its older evaluations and adaptations are
+    of another network and must not sit beside the new one's BC figures. A network with no
+    BC run keeps all its runs."""
+    return [r for r in runs if network(r) not in trained or same_model(r, trained[network(r)])]
+
+
 def origin(run: Run) -> str:
     """Which config played the run's network: `model=<name>`, searched by which run or
     written by hand (the shipped stand-ins)."""

@@ -21,6 +21,7 @@ from gfpas.report.runs import (
     network,
     networks_note,
     newest_by,
+    of_trained_models,
     origin,
     search_runs,
     settings_note,
@@ -38,17 +39,26 @@ def _short(run: Run) -> str:
     return f"`{run.info.run_id[:8]}`"
 
 
-def bc_evaluations(client: MlflowClient, scope: Scope) -> dict:
-    """The newest task=evaluate run of each (model, domain) that drove a BC checkpoint."""
-    return newest_by(
-        finished_runs(client, "evaluate", scope, f"tags.`{tag_names.POLICY_SOURCE}` = 'bc'"),
-        lambda r: (network(r), tag(r, tag_names.DOMAIN)),
-    )
-
-
 def bc_runs(client: MlflowClient, scope: Scope) -> dict:
     """The newest task=bc run of each network."""
     return newest_by(finished_runs(client, "bc", scope), network)
+
+
+def runs_of_trained_models(
+    client: MlflowClient, task: str, scope: Scope, extra: str
+) -> list[Run]:
+    """finished_runs of `task` whose model is the one Table 2's BC run of its network trained."""
+    return of_trained_models(finished_runs(client, task, scope, extra), bc_runs(client, scope))
+
+
+def bc_evaluations(client: MlflowClient, scope: Scope) -> dict:
+    """The newest task=evaluate run of each (model, domain) that drove a BC checkpoint."""
+    return newest_by(
+        runs_of_trained_models(
+            client, "evaluate", scope, f"tags.`{tag_names.POLICY_SOURCE}` = 'bc'"
+        ),
+        lambda r: (network(r), tag(r, tag_names.DOMAIN)),
+    )
 
 
 def table2(client: MlflowClient, scope: Scope, paper: dict) -> Table:
@@ -281,7 +291,7 @@ def _comparisons(strategies: list[str]) -> list[tuple[str, list[str]]]:
 
 def four_case_runs(client: MlflowClient, scope: Scope) -> dict:
     return newest_by(
-        finished_runs(client, "adapt", scope, f"tags.`{tag_names.REWARD_ON}` = 'T'"),
+        runs_of_trained_models(client, "adapt", scope, f"tags.`{tag_names.REWARD_ON}` = 'T'"),
         lambda r: (network(r), tag(r, tag_names.INIT)),
     )
 
@@ -373,7 +383,7 @@ def crashes_per_episode(metrics: dict) -> float | None:
 
 def _settings_runs(client: MlflowClient, scope: Scope) -> dict:
     return newest_by(
-        finished_runs(client, "adapt", scope, f"tags.`{tag_names.INIT}` = 'demo'"),
+        runs_of_trained_models(client, "adapt", scope, f"tags.`{tag_names.INIT}` = 'demo'"),
         lambda r: (network(r), tag(r, tag_names.REWARD_ON)),
     )
 
