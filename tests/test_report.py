@@ -382,6 +382,32 @@ def test_runs_of_a_stand_in_changed_since_its_bc_run_stay_out_of_the_tables(stor
     assert {k[1] for k in four_case_runs(store, scope)} == {"random", "demo"}
 
 
+def test_a_claim_of_both_models_is_not_supported_by_one(store):
+    from gfpas.report.claims import demo_crashes_less
+    from gfpas.tracking import tags
+
+    experiment = store.create_experiment("four_case")
+
+    def case(model: str, init: str, crashes: int) -> None:
+        run_id = store.create_run(
+            experiment, tags={tags.TASK: "adapt", tags.PRESET: "smoke", tags.MODEL: model,
+                              tags.INIT: init, tags.REWARD_ON: "T"},
+        ).info.run_id  # fmt: skip
+        store.log_metric(run_id, "adapt/total_crashes", crashes)
+        store.log_metric(run_id, "adapt/total_episodes", 100)
+        store.set_terminated(run_id, "FINISHED")
+
+    case("bojarski", "random", 90)
+    case("bojarski", "demo", 20)
+    case("large", "demo", 25)  # large's random case is not run
+    claim = demo_crashes_less(store, Scope("smoke"))
+    assert claim.verdict == "not measured for large"
+    assert "bojarski: 0.200 crashes/episode with demonstrations, 0.900 without" in claim.evidence
+    assert "large: no run of the network Table 2 trained" in claim.evidence
+    case("large", "random", 50)  # 0.25 / 0.5: a ratio of 0.5 fails the bar of a third
+    assert demo_crashes_less(store, Scope("smoke")).verdict == "not supported"
+
+
 def test_the_tables_say_how_each_adaptation_searched(store):
     experiment = store.create_experiment("four_case")
 

@@ -11,6 +11,7 @@ from mlflow.tracking import MlflowClient
 from gfpas.report.runs import Scope, origin, tag
 from gfpas.report.table import fmt
 from gfpas.report.tables import (
+    FOUR_CASES,
     SETTINGS,
     _settings_runs,
     bc_evaluations,
@@ -41,20 +42,37 @@ LAPLACE = (
 class Claim:
     source: str  # where the paper makes it
     statement: str
-    verdict: str  # "supported", "not supported", "not measured"
+    verdict: str  # "supported", "not supported", "not measured" (for some models: "... for m")
     evidence: str
 
     def markdown(self) -> str:
         return f"- **{self.source}: {self.statement}** — *{self.verdict}*. {self.evidence}"
 
 
-def _verdict(ok: bool | None) -> str:
-    return "not measured" if ok is None else "supported" if ok else "not supported"
+def _verdict(ok: bool | None, unmeasured: list[str] | None = None) -> str:
+    """The verdict of a claim over several models: `ok` over those measured, `unmeasured` the
+    models the claim needs that have no runs (a claim of both models is not supported by one)."""
+    if ok is None:
+        return "not measured"
+    if not ok:
+        return "not supported"
+    return f"not measured for {', '.join(unmeasured)}" if unmeasured else "supported"
+
+
+def _unmeasured_part(models: list[str]) -> list[str]:
+    return [f"{model}: no run of the network Table 2 trained" for model in models]
+
+
+def _unrun_settings(runs: dict) -> list[str]:
+    """The paper's Tables 4-5 are of the large network in each reward setting: those of them
+    `runs` (by model and setting) lacks."""
+    return [f"large {setting}" for setting in SETTINGS if ("large", setting) not in runs]
 
 
 def bc_drives(client: MlflowClient, scope: Scope) -> Claim:
     driven = bc_evaluations(client, scope)
     source = {m: r.data.metrics for (m, d), r in driven.items() if d == "source"}
+    undriven = sorted(set(bc_runs(client, scope)) - set(source))
     parts, ok = [], None
     for model, m in sorted(source.items()):
         episodes = m.get("evaluate/episodes", 0)
@@ -74,8 +92,9 @@ def bc_drives(client: MlflowClient, scope: Scope) -> Claim:
         f"behavioural cloning yields policies that drive (our bar: ≥ {BC_CRASH_FREE_PCT:.0f} % "
         f"crash-free and ≥ {BC_REWARD_PCT:.0f} % reward over ≥ {BC_MIN_EPISODES} source "
         "episodes, each model)",
-        _verdict(ok),
-        "; ".join(parts) or "no task=evaluate runs of the BC policies in this store.",
+        _verdict(ok, undriven),
+        "; ".join(parts + _unmeasured_part(undriven))
+        or "no task=evaluate runs of the BC policies in this store.",
     )
 
 
@@ -103,6 +122,7 @@ def _four_case_metrics(client: MlflowClient, scope: Scope) -> dict:
 def demo_adapts(client: MlflowClient, scope: Scope) -> Claim:
     runs = _four_case_metrics(client, scope)
     demo = {model: m for (model, init), m in runs.items() if init == "demo"}
+    unmeasured = sorted({model for model, _ in FOUR_CASES} - set(demo))
     parts, ok = [], None
     for model, m in sorted(demo.items()):
         start = m.get("adapt/initial_centre_reward_pct")
@@ -130,18 +150,20 @@ def demo_adapts(client: MlflowClient, scope: Scope) -> Claim:
         "the convergence level; the centre's episodes also decide when it has converged, "
         "so the target test episodes of Table 4, which decide nothing, are the unselected "
         "check)",
-        _verdict(ok),
-        "; ".join(parts) or "no four-case runs with demonstrations in this store.",
+        _verdict(ok, unmeasured),
+        "; ".join(parts + _unmeasured_part(unmeasured))
+        or "no four-case runs with demonstrations in this store.",
     )
 
 
 def demo_crashes_less(client: MlflowClient, scope: Scope) -> Claim:
     runs = _four_case_metrics(client, scope)
-    parts, ok = [], None
-    for model in sorted({model for model, _ in runs}):
+    parts, ok, unmeasured = [], None, []
+    for model in sorted({model for model, _ in runs} | {model for model, _ in FOUR_CASES}):
         with_demo = crashes_per_episode(runs.get((model, "demo"), {}))
         without = crashes_per_episode(runs.get((model, "random"), {}))
         if with_demo is None or not without:
+            unmeasured.append(model)
             continue
         ratio = with_demo / without
         passed = ratio <= DEMO_CRASH_RATIO
@@ -155,8 +177,8 @@ def demo_crashes_less(client: MlflowClient, scope: Scope) -> Claim:
         "starting from demonstrations crashes far less on the way (our bar: crashes per "
         f"episode with demonstrations ≤ {DEMO_CRASH_RATIO:.2f} of those without, both models; "
         "the paper's ratios of crash counts are 0.09 and 0.12)",
-        _verdict(ok),
-        "; ".join(parts) or "the four-case runs are missing.",
+        _verdict(ok, unmeasured),
+        "; ".join(parts + _unmeasured_part(unmeasured)) or "the four-case runs are missing.",
     )
 
 
@@ -177,6 +199,7 @@ def paired_gain_text(metrics: dict) -> str:
 
 def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Claim]:
     runs = _settings_runs(client, scope)
+    unrun = _unrun_settings(runs)
     closed, mse = [], []
     closed_ok = mse_ok = None
     for (model, setting), run in sorted(runs.items()):
@@ -202,7 +225,7 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
         Claim(
             "Table 4 (closed loop)",
             "the adapted policies drive the target at least as well as behavioural cloning",
-            _verdict(closed_ok),
+            _verdict(closed_ok, unrun),
             "target reward % over the target episodes task=evaluate drives (Table 2's target "
             "column: the same seeds and length), the BC policy and the adapted one each "
             "driving every episode (the gain per episode, its mean ± standard error, and the "
@@ -215,7 +238,7 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
             "Table 4",
             "adaptation lowers the target-domain test loss (the paper: from 0.19-0.21 to "
             "1e-5 to 1e-4)",
-            _verdict(mse_ok),
+            _verdict(mse_ok, unrun),
             "target test total MSE, BC → adapted: "
             + ("; ".join(mse) + "." if mse else "no runs.")
             + " The driving reward does not pull toward the demonstrator's labels, so a "
@@ -226,6 +249,7 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
 
 def adapted_brakes(client: MlflowClient, scope: Scope) -> Claim:
     runs = _settings_runs(client, scope)
+    unrun = _unrun_settings(runs)
     parts, ok = [], None
     for (model, setting), run in sorted(runs.items()):
         m = run.data.metrics
@@ -239,7 +263,7 @@ def adapted_brakes(client: MlflowClient, scope: Scope) -> Claim:
         "Table 5",
         "after adaptation the policy brakes where braking is right (our bar: brake ≥ "
         f"{SCENE_BRAKE} on the stalled-car scene; the paper: 0.18-0.19 → 0.57-0.96)",
-        _verdict(ok),
+        _verdict(ok, unrun),
         "; ".join(parts) or "no reward-setting runs.",
     )
 

@@ -44,9 +44,7 @@ def bc_runs(client: MlflowClient, scope: Scope) -> dict:
     return newest_by(finished_runs(client, "bc", scope), network)
 
 
-def runs_of_trained_models(
-    client: MlflowClient, task: str, scope: Scope, extra: str
-) -> list[Run]:
+def runs_of_trained_models(client: MlflowClient, task: str, scope: Scope, extra: str) -> list[Run]:
     """finished_runs of `task` whose model is the one Table 2's BC run of its network trained."""
     return of_trained_models(finished_runs(client, task, scope, extra), bc_runs(client, scope))
 
