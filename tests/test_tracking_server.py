@@ -7,6 +7,7 @@ only.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import shutil
@@ -208,14 +209,15 @@ def children(pid: int) -> list[int]:
     return [int(child) for child in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
 
 
+def cmdline(pid: int) -> bytes:
+    return Path(f"/proc/{pid}/cmdline").read_bytes()
+
+
 def uvicorn_workers(mlflow_process) -> list[int]:
-    """The worker processes under `mlflow server`'s uvicorn supervisor."""
-    (supervisor,) = [
-        child
-        for child in children(mlflow_process.pid)
-        if b"uvicorn" in Path(f"/proc/{child}/cmdline").read_bytes()
-    ]
-    return sorted(children(supervisor))
+    """The worker processes under `mlflow server`'s uvicorn supervisor (spawned, so beside
+    them runs multiprocessing's resource tracker, which is no worker)."""
+    (supervisor,) = [c for c in children(mlflow_process.pid) if b"uvicorn" in cmdline(c)]
+    return sorted(c for c in children(supervisor) if b"--multiprocessing-fork" in cmdline(c))
 
 
 # Longer than uvicorn's default worker healthcheck (5 s), after which its supervisor kills a
@@ -233,6 +235,7 @@ def test_a_write_waiting_on_a_stalled_worker_is_answered_not_reset(running):
     client = MlflowClient(instance.uri)
     experiment_id = client.create_experiment("stalled_worker")  # a keep-alive connection
     workers = uvicorn_workers(process)
+    assert len(workers) == instance.workers
     outcome: dict[str, object] = {}
 
     def create_run() -> None:
@@ -249,11 +252,11 @@ def test_a_write_waiting_on_a_stalled_worker_is_answered_not_reset(running):
         time.sleep(STALL_S)
     finally:
         for pid in workers:
-            try:
+            # A worker the supervisor killed is gone: the assertions below say so.
+            with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGCONT)
-            except ProcessLookupError:
-                pass  # killed by the supervisor: the assertions below say so
     writer.join(timeout=60)
+    assert not writer.is_alive(), "the create-run got no answer within 60 s of the stall"
     assert "error" not in outcome, outcome.get("error")
     assert client.get_run(outcome["run_id"]).info.experiment_id == experiment_id
     assert uvicorn_workers(process) == workers  # none was killed and replaced

@@ -34,10 +34,13 @@ DEFAULT_PG_BIN = Path("/usr/lib/postgresql/15/bin")
 DATABASE = "mlflow"
 ROLE = "gfpas"
 # MLflow's client does not resend a create-run whose connection broke (the run may exist), so
-# the server must not break connections a writer still uses. uvicorn's defaults did, under
-# load: a worker busy past its 5-s healthcheck is killed with every connection it holds, and a
-# connection idle for 5 s is closed, which resets a request sent just then. A writer's
-# create-run connection idles about that long while the run logs its metrics on another.
+# the server must not break connections a writer still uses. uvicorn's defaults can, on a
+# loaded machine: a worker whose process gets no CPU for 5 s misses its supervisor's
+# healthcheck and is killed with every connection it holds, and a connection idle for 5 s is
+# closed, which resets a request sent just as it closes. A writer's create-run connection
+# idles about that long while its run logs metrics on another, so 75 s narrows that race to
+# writers idle 75 s (urllib3 sees a connection closed earlier and opens a new one).
+# --timeout-worker-healthcheck needs uvicorn 0.37 (pyproject.toml).
 UVICORN_OPTS = "--timeout-keep-alive 75 --timeout-worker-healthcheck 60"
 
 
