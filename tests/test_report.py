@@ -372,9 +372,11 @@ def test_runs_of_a_stand_in_changed_since_its_bc_run_stay_out_of_the_tables(stor
     retrained = finished("bc", "0.7")
     store.log_param(retrained, "model.searched_by", "None")
     adapted = finished("adapt", "0.7", **four_case, **{tags.INIT: "demo"})
+    deeper = finished("adapt", "0.7", **four_case, **{tags.INIT: "random"})
+    store.log_param(deeper, "model.conv.2.dropout_keep", "1.0")  # a layer the BC run has not
     scope = Scope("smoke")
     assert {k: r.info.run_id for k, r in four_case_runs(store, scope).items()} == {
-        ("large", "demo"): adapted  # the old network's random case is not the new one's
+        ("large", "demo"): adapted  # the old network's random case, nor the deeper one's
     }
     assert bc_evaluations(store, scope) == {}  # the new network is not driven yet
     # With the old network's BC run the newest, its runs are the tables' again.
@@ -403,9 +405,30 @@ def test_a_claim_of_both_models_is_not_supported_by_one(store):
     claim = demo_crashes_less(store, Scope("smoke"))
     assert claim.verdict == "not measured for large"
     assert "bojarski: 0.200 crashes/episode with demonstrations, 0.900 without" in claim.evidence
-    assert "large: no run of the network Table 2 trained" in claim.evidence
+    assert "large: no finished run of each case" in claim.evidence
     case("large", "random", 50)  # 0.25 / 0.5: a ratio of 0.5 fails the bar of a third
     assert demo_crashes_less(store, Scope("smoke")).verdict == "not supported"
+
+
+def test_tables_4_5_claims_need_large_in_every_reward_setting(store):
+    from gfpas.report.claims import adapted_brakes
+    from gfpas.tracking import tags
+
+    experiment = store.create_experiment("adapt_settings")
+    for setting, brake in (("S", 0.6), ("T", None)):  # T ran but measured no brake; no S+T
+        run_id = store.create_run(
+            experiment, tags={tags.TASK: "adapt", tags.PRESET: "smoke", tags.MODEL: "large",
+                              tags.INIT: "demo", tags.REWARD_ON: setting},
+        ).info.run_id  # fmt: skip
+        if brake is not None:
+            store.log_metric(run_id, "adapt/initial_scene_brake", 0.2)
+            store.log_metric(run_id, "adapt/final_scene_brake", brake)
+        store.set_terminated(run_id, "FINISHED")
+    claim = adapted_brakes(store, Scope("smoke"))
+    assert claim.verdict == "not measured for large S+T, large T"
+    assert claim.evidence == (
+        "large S: brake 0.200 → 0.600; large S+T: no finished run; large T: no finished run"
+    )
 
 
 def test_the_tables_say_how_each_adaptation_searched(store):

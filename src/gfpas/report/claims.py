@@ -1,6 +1,7 @@
 """The paper's claims, each checked against this store's runs: supported, not supported, or
-not measured, with the numbers that decide it. Nothing here is typed in: every figure comes
-from a run, and a claim whose runs are missing says so."""
+not measured (or, holding for the models measured, not measured for the others), with the
+numbers that decide it. Nothing here is typed in: every figure comes from a run, and a claim
+whose runs are missing says so."""
 
 from __future__ import annotations
 
@@ -59,14 +60,13 @@ def _verdict(ok: bool | None, unmeasured: list[str] | None = None) -> str:
     return f"not measured for {', '.join(unmeasured)}" if unmeasured else "supported"
 
 
-def _unmeasured_part(models: list[str]) -> list[str]:
-    return [f"{model}: no run of the network Table 2 trained" for model in models]
+def _unmeasured_part(names: list[str], why: str = "no finished run") -> list[str]:
+    return [f"{name}: {why}" for name in names]
 
 
-def _unrun_settings(runs: dict) -> list[str]:
-    """The paper's Tables 4-5 are of the large network in each reward setting: those of them
-    `runs` (by model and setting) lacks."""
-    return [f"large {setting}" for setting in SETTINGS if ("large", setting) not in runs]
+# The models of the four-case study (Table 3), and the network of Tables 4-5's settings.
+FOUR_CASE_MODELS = sorted({model for model, _ in FOUR_CASES})
+SETTINGS_MODEL = "large"
 
 
 def bc_drives(client: MlflowClient, scope: Scope) -> Claim:
@@ -93,7 +93,7 @@ def bc_drives(client: MlflowClient, scope: Scope) -> Claim:
         f"crash-free and ≥ {BC_REWARD_PCT:.0f} % reward over ≥ {BC_MIN_EPISODES} source "
         "episodes, each model)",
         _verdict(ok, undriven),
-        "; ".join(parts + _unmeasured_part(undriven))
+        "; ".join(parts + _unmeasured_part(undriven, "not driven in the source"))
         or "no task=evaluate runs of the BC policies in this store.",
     )
 
@@ -104,14 +104,17 @@ def searched_nets_lower_loss(client: MlflowClient, scope: Scope) -> Claim:
     if test.get("bojarski") is None or not any(test.get(m) for m in ("small", "large")):
         return Claim("Table 2", LOWER_LOSS, "not measured", "the BC runs are missing.")
     others = {m: v for m, v in test.items() if m in ("small", "large") and v is not None}
+    untrained = sorted({"small", "large"} - set(others))
     ok = all(v < test["bojarski"] for v in others.values())
     # Which config each network was: the searches' exports, or the shipped stand-ins.
-    figures = ", ".join(f"{m} {v:.4f} ({origin(runs[m])})" for m, v in sorted(others.items()))
+    figures = [f"{m} {v:.4f} ({origin(runs[m])})" for m, v in sorted(others.items())]
     return Claim(
         "Table 2",
         LOWER_LOSS,
-        _verdict(ok),
-        f"test total MSE: bojarski {test['bojarski']:.4f}, {figures}.",
+        _verdict(ok, untrained),
+        f"test total MSE: bojarski {test['bojarski']:.4f}, "
+        + ", ".join(figures + _unmeasured_part(untrained, "no BC run"))
+        + ".",
     )
 
 
@@ -122,12 +125,13 @@ def _four_case_metrics(client: MlflowClient, scope: Scope) -> dict:
 def demo_adapts(client: MlflowClient, scope: Scope) -> Claim:
     runs = _four_case_metrics(client, scope)
     demo = {model: m for (model, init), m in runs.items() if init == "demo"}
-    unmeasured = sorted({model for model, _ in FOUR_CASES} - set(demo))
-    parts, ok = [], None
-    for model, m in sorted(demo.items()):
+    parts, ok, unmeasured = [], None, []
+    for model in FOUR_CASE_MODELS:
+        m = demo.get(model, {})
         start = m.get("adapt/initial_centre_reward_pct")
         end = m.get("adapt/final_centre_reward_pct")
         if start is None or end is None:
+            unmeasured.append(model)
             continue
         converged = m.get("adapt/converged") == 1.0
         passed = converged and end - start >= ADAPT_GAIN_POINTS
@@ -159,18 +163,18 @@ def demo_adapts(client: MlflowClient, scope: Scope) -> Claim:
 def demo_crashes_less(client: MlflowClient, scope: Scope) -> Claim:
     runs = _four_case_metrics(client, scope)
     parts, ok, unmeasured = [], None, []
-    for model in sorted({model for model, _ in runs} | {model for model, _ in FOUR_CASES}):
+    for model in FOUR_CASE_MODELS:
         with_demo = crashes_per_episode(runs.get((model, "demo"), {}))
         without = crashes_per_episode(runs.get((model, "random"), {}))
-        if with_demo is None or not without:
+        if with_demo is None or without is None:
             unmeasured.append(model)
             continue
-        ratio = with_demo / without
-        passed = ratio <= DEMO_CRASH_RATIO
+        passed = with_demo <= DEMO_CRASH_RATIO * without
         ok = passed if ok is None else ok and passed
+        ratio = f"ratio {with_demo / without:.2f}" if without else "none without"
         parts.append(
             f"{model}: {with_demo:.3f} crashes/episode with demonstrations, {without:.3f} "
-            f"without (ratio {ratio:.2f})"
+            f"without ({ratio})"
         )
     return Claim(
         "Table 3",
@@ -178,7 +182,8 @@ def demo_crashes_less(client: MlflowClient, scope: Scope) -> Claim:
         f"episode with demonstrations ≤ {DEMO_CRASH_RATIO:.2f} of those without, both models; "
         "the paper's ratios of crash counts are 0.09 and 0.12)",
         _verdict(ok, unmeasured),
-        "; ".join(parts + _unmeasured_part(unmeasured)) or "the four-case runs are missing.",
+        "; ".join(parts + _unmeasured_part(unmeasured, "no finished run of each case"))
+        or "the four-case runs are missing.",
     )
 
 
@@ -199,9 +204,11 @@ def paired_gain_text(metrics: dict) -> str:
 
 def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Claim]:
     runs = _settings_runs(client, scope)
-    unrun = _unrun_settings(runs)
     closed, mse = [], []
     closed_ok = mse_ok = None
+    # Tables 4-5 are of large in each setting: those not run or not measured.
+    closed_missing = [f"{SETTINGS_MODEL} {s}" for s in SETTINGS if (SETTINGS_MODEL, s) not in runs]
+    mse_missing = list(closed_missing)
     for (model, setting), run in sorted(runs.items()):
         if setting not in SETTINGS:
             continue
@@ -210,6 +217,8 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
             m.get("adapt/initial_target_reward_pct"),
             m.get("adapt/final_target_reward_pct"),
         )
+        if (before is None or after is None) and model == SETTINGS_MODEL:
+            closed_missing.append(f"{model} {setting}")
         if before is not None and after is not None:
             closed_ok = (after >= before) if closed_ok is None else closed_ok and after >= before
             km = m.get("adapt/initial_target_km"), m.get("adapt/final_target_km")
@@ -218,6 +227,8 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
                 f"{model} {setting}: {before:.1f} → {after:.1f} % ({paired_gain_text(m)}{distance})"
             )
         l0, l1 = m.get("adapt/initial_test_total_mse"), m.get("adapt/final_test_total_mse")
+        if (l0 is None or l1 is None) and model == SETTINGS_MODEL:
+            mse_missing.append(f"{model} {setting}")
         if l0 is not None and l1 is not None:
             mse_ok = (l1 < l0) if mse_ok is None else mse_ok and l1 < l0
             mse.append(f"{model} {setting}: {l0:.4f} → {l1:.4f}")
@@ -225,12 +236,12 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
         Claim(
             "Table 4 (closed loop)",
             "the adapted policies drive the target at least as well as behavioural cloning",
-            _verdict(closed_ok, unrun),
+            _verdict(closed_ok, closed_missing),
             "target reward % over the target episodes task=evaluate drives (Table 2's target "
             "column: the same seeds and length), the BC policy and the adapted one each "
             "driving every episode (the gain per episode, its mean ± standard error, and the "
             "episodes driven better / worse; the distance driven in them): "
-            + ("; ".join(closed) + "." if closed else "no runs.")
+            + ("; ".join(closed + _unmeasured_part(closed_missing)) + "." if closed else "no runs.")
             + " The reward counts steps, not distance: a gain that comes with fewer km is "
             "partly slower driving.",
         ),
@@ -238,9 +249,9 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
             "Table 4",
             "adaptation lowers the target-domain test loss (the paper: from 0.19-0.21 to "
             "1e-5 to 1e-4)",
-            _verdict(mse_ok, unrun),
+            _verdict(mse_ok, mse_missing),
             "target test total MSE, BC → adapted: "
-            + ("; ".join(mse) + "." if mse else "no runs.")
+            + ("; ".join(mse + _unmeasured_part(mse_missing)) + "." if mse else "no runs.")
             + " The driving reward does not pull toward the demonstrator's labels, so a "
             "policy can drive better and imitate worse.",
         ),
@@ -249,12 +260,14 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
 
 def adapted_brakes(client: MlflowClient, scope: Scope) -> Claim:
     runs = _settings_runs(client, scope)
-    unrun = _unrun_settings(runs)
+    missing = [f"{SETTINGS_MODEL} {s}" for s in SETTINGS if (SETTINGS_MODEL, s) not in runs]
     parts, ok = [], None
     for (model, setting), run in sorted(runs.items()):
         m = run.data.metrics
         before, after = m.get("adapt/initial_scene_brake"), m.get("adapt/final_scene_brake")
         if before is None or after is None:
+            if model == SETTINGS_MODEL and setting in SETTINGS:
+                missing.append(f"{model} {setting}")
             continue
         passed = after >= SCENE_BRAKE
         ok = passed if ok is None else ok and passed
@@ -263,8 +276,8 @@ def adapted_brakes(client: MlflowClient, scope: Scope) -> Claim:
         "Table 5",
         "after adaptation the policy brakes where braking is right (our bar: brake ≥ "
         f"{SCENE_BRAKE} on the stalled-car scene; the paper: 0.18-0.19 → 0.57-0.96)",
-        _verdict(ok, unrun),
-        "; ".join(parts) or "no reward-setting runs.",
+        _verdict(ok, missing),
+        "; ".join(parts + _unmeasured_part(missing)) or "no reward-setting runs.",
     )
 
 

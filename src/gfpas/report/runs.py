@@ -3,6 +3,7 @@ runs made by `make reproduce-tables`, by hand or on a cluster are found alike.""
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 
@@ -106,11 +107,22 @@ def model_params(run: Run) -> dict[str, str]:
     return {key: value for key, value in run.data.params.items() if key.startswith("model.")}
 
 
+# A layer's params: model.conv.<i>.<field>, model.fc.<i>.<field> (an empty list: model.fc).
+_LAYER = re.compile(r"model\.(conv|fc)\.\d+\.")
+
+
+def _layers(params: dict[str, str]) -> set[str]:
+    return {match.group(0) for key in params if (match := _LAYER.match(key))}
+
+
 def same_model(run: Run, other: Run) -> bool:
-    """Whether two runs' models are one network: no `model.*` param that both logged differs
-    (a key only one logged, added to the schema in between, does not tell them apart)."""
+    """Whether two runs' models are one network: the same layers, and no `model.*` param that
+    both logged differs (a field only one logged, added to the schema in between, does not
+    tell them apart; a layer only one has does)."""
     mine, theirs = model_params(run), model_params(other)
-    return all(mine[key] == theirs[key] for key in mine.keys() & theirs.keys())
+    return _layers(mine) == _layers(theirs) and all(
+        mine[key] == theirs[key] for key in mine.keys() & theirs.keys()
+    )
 
 
 def of_trained_models(runs: list[Run], trained: dict[Hashable, Run]) -> list[Run]:
