@@ -69,6 +69,17 @@ FOUR_CASE_MODELS = sorted({model for model, _ in FOUR_CASES})
 SETTINGS_MODEL = "large"
 
 
+def _unmeasured_settings(runs: dict, *metrics: str) -> list[str]:
+    """Tables 4-5's settings of SETTINGS_MODEL whose run (in `runs`, by model and setting) is
+    missing or did not log every one of `metrics`."""
+    lacking = []
+    for setting in SETTINGS:
+        run = runs.get((SETTINGS_MODEL, setting))
+        if run is None or any(run.data.metrics.get(name) is None for name in metrics):
+            lacking.append(f"{SETTINGS_MODEL} {setting}")
+    return lacking
+
+
 def bc_drives(client: MlflowClient, scope: Scope) -> Claim:
     driven = bc_evaluations(client, scope)
     source = {m: r.data.metrics for (m, d), r in driven.items() if d == "source"}
@@ -206,9 +217,12 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
     runs = _settings_runs(client, scope)
     closed, mse = [], []
     closed_ok = mse_ok = None
-    # Tables 4-5 are of large in each setting: those not run or not measured.
-    closed_missing = [f"{SETTINGS_MODEL} {s}" for s in SETTINGS if (SETTINGS_MODEL, s) not in runs]
-    mse_missing = list(closed_missing)
+    closed_missing = _unmeasured_settings(
+        runs, "adapt/initial_target_reward_pct", "adapt/final_target_reward_pct"
+    )
+    mse_missing = _unmeasured_settings(
+        runs, "adapt/initial_test_total_mse", "adapt/final_test_total_mse"
+    )
     for (model, setting), run in sorted(runs.items()):
         if setting not in SETTINGS:
             continue
@@ -217,8 +231,6 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
             m.get("adapt/initial_target_reward_pct"),
             m.get("adapt/final_target_reward_pct"),
         )
-        if (before is None or after is None) and model == SETTINGS_MODEL:
-            closed_missing.append(f"{model} {setting}")
         if before is not None and after is not None:
             closed_ok = (after >= before) if closed_ok is None else closed_ok and after >= before
             km = m.get("adapt/initial_target_km"), m.get("adapt/final_target_km")
@@ -227,8 +239,6 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
                 f"{model} {setting}: {before:.1f} → {after:.1f} % ({paired_gain_text(m)}{distance})"
             )
         l0, l1 = m.get("adapt/initial_test_total_mse"), m.get("adapt/final_test_total_mse")
-        if (l0 is None or l1 is None) and model == SETTINGS_MODEL:
-            mse_missing.append(f"{model} {setting}")
         if l0 is not None and l1 is not None:
             mse_ok = (l1 < l0) if mse_ok is None else mse_ok and l1 < l0
             mse.append(f"{model} {setting}: {l0:.4f} → {l1:.4f}")
@@ -260,14 +270,12 @@ def adapted_drives_better(client: MlflowClient, scope: Scope) -> tuple[Claim, Cl
 
 def adapted_brakes(client: MlflowClient, scope: Scope) -> Claim:
     runs = _settings_runs(client, scope)
-    missing = [f"{SETTINGS_MODEL} {s}" for s in SETTINGS if (SETTINGS_MODEL, s) not in runs]
+    missing = _unmeasured_settings(runs, "adapt/initial_scene_brake", "adapt/final_scene_brake")
     parts, ok = [], None
     for (model, setting), run in sorted(runs.items()):
         m = run.data.metrics
         before, after = m.get("adapt/initial_scene_brake"), m.get("adapt/final_scene_brake")
         if before is None or after is None:
-            if model == SETTINGS_MODEL and setting in SETTINGS:
-                missing.append(f"{model} {setting}")
             continue
         passed = after >= SCENE_BRAKE
         ok = passed if ok is None else ok and passed
