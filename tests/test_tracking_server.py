@@ -226,9 +226,10 @@ STALL_S = 8.0
 
 
 def test_a_write_waiting_on_a_stalled_worker_is_answered_not_reset(running):
-    # What CI met under load: a worker that could not answer the supervisor's healthcheck in
-    # time was killed, and the run a writer was creating on its connection was reset. A
-    # create-run is not retried by MLflow's client (it could create the run twice).
+    # One way CI's reset create-run can come about under load: a worker that cannot answer
+    # the supervisor's healthcheck in time is killed, and the run a writer was creating on
+    # its connection is reset. MLflow's client does not resend a create-run (it could create
+    # the run twice).
     from mlflow.tracking import MlflowClient
 
     instance, process = running
