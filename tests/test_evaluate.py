@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import logging
 from pathlib import Path
 
 import mlflow
@@ -40,7 +41,9 @@ NAMES = (
 )
 
 
-def test_evaluates_bc_checkpoint_logs_consistent_metrics_and_a_gif(make_cfg, store, tmp_path):
+def test_evaluates_bc_checkpoint_logs_consistent_metrics_and_a_gif(
+    make_cfg, store, tmp_path, caplog
+):
     cfg = make_cfg(*TINY)
     schema.validate(cfg)
     result = run_task(cfg)  # no BC of model=tiny yet: trained first
@@ -54,7 +57,10 @@ def test_evaluates_bc_checkpoint_logs_consistent_metrics_and_a_gif(make_cfg, sto
     # The same seeds driven again, episode by episode: the totals follow from the episodes.
     model = BehaviouralCloning.load_from_checkpoint(checkpoint, weights_only=True)
     domain = OmegaConf.to_container(cfg.domain, resolve=True, enum_to_str=True)
-    again = drive_policy(model, domain, 3, cfg.seed, record=1)
+    with caplog.at_level(logging.INFO, logger="gfpas.progress"):
+        again = drive_policy(model, domain, 3, cfg.seed, record=1)
+    # A long drive says how far it is: its last progress line counts every episode.
+    assert f"drive {cfg.domain.name} 3/3 (100.0%)" in caplog.text
     episodes = again.episodes
     assert len(episodes) == 3
     crashed = sum(episode.crashed for episode in episodes)
@@ -134,7 +140,7 @@ def test_evaluates_bc_checkpoint_logs_consistent_metrics_and_a_gif(make_cfg, sto
     assert Path(result["gif"]).exists()
 
     # bc's closed-loop check is the same drive, under bc's names.
-    assert bc.drive(model, domain, 3, cfg.seed) == {
+    assert bc.drive(model, domain, 3, cfg.seed, cfg.progress_every_s) == {
         f"bc/eval_{name}": again.metrics[name]
         for name in (
             "episodes",

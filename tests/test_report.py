@@ -446,9 +446,11 @@ def test_the_tables_say_how_each_adaptation_searched(store):
         "optimizer__scale": "0.1",
         "task__last_layers": "None",
         "task__action_change_pct": "None",
+        "task__episode_s": "20.0",
     }
     head = {
         **default,
+        "task__episode_s": "40.0",
         "task__last_layers": "1",
         "optimizer__population": "16",
         "task__action_change_pct": "3.4",
@@ -456,7 +458,8 @@ def test_the_tables_say_how_each_adaptation_searched(store):
     note = settings_note([("(1)", adapted(**default)), ("(2)", adapted(**head)),
                           ("(3)", adapted(**default))])  # fmt: skip
     first, second = note.removeprefix("Adapted with: ").split("; ")
-    assert first.startswith("(1), (3): `task.iterations=null task.last_layers=null")
+    assert first.startswith("(1), (3): `task.iterations=null task.episode_s=20.0")
+    assert "task.last_layers=null " in first and "task.episode_s=40.0 " in second
     assert "optimizer.population=4 " in first and "optimizer.scale=0.1 " in first
     assert first.endswith("task.action_change_pct=null`")
     # A calibrated noise scale: optimizer.scale was not used, so the note leaves it out.

@@ -11,10 +11,12 @@ import numpy as np
 import torch
 
 from gfpas.driving.dataset import episode_seed
+from gfpas.driving.domains import DomainConfig
 from gfpas.driving.env import DriveEnv, as_domain
 from gfpas.driving.rollout import Episode, Policy, run_episode
 from gfpas.driving.safety import SafetyCounters
 from gfpas.models.cloning import BehaviouralCloning
+from gfpas.progress import ProgressLine
 
 
 @dataclass
@@ -102,13 +104,21 @@ def _recorder(frames: list[np.ndarray]):
 
 
 def drive_policy(
-    model: BehaviouralCloning, domain: dict, episodes: int, seed: int, record: int = 0
+    model: BehaviouralCloning,
+    domain: DomainConfig | dict,
+    episodes: int,
+    seed: int,
+    record: int = 0,
+    progress_every_s: float = 5.0,
 ) -> DriveResult:
     """Drive `episodes` seeded episodes of `domain` with the network; keep the frames the
     network saw in the first `record` of them."""
-    env = DriveEnv(as_domain(domain))
+    domain = as_domain(domain)
+    env = DriveEnv(domain)
     policy = network_policy(model)
     total, driven, frames = SafetyCounters(), [], []
+    # 50 full-length episodes of a large network take minutes on a CPU.
+    progress = ProgressLine(episodes, f"drive {domain.name}", every_s=progress_every_s)
     for k in range(episodes):
         on_step = None
         if k < record:
@@ -117,6 +127,7 @@ def drive_policy(
         episode = run_episode(env, episode_seed(seed, "test", 2_000_000 + k), policy, on_step)
         total.add(episode.counters)
         driven.append(episode)
+        progress.update(k + 1, crashes=total.crashes, reward_pct=mean_reward_pct(driven))
     rewards = [episode.reward_pct for episode in driven]
     metrics = {
         "episodes": episodes,

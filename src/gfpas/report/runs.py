@@ -150,8 +150,12 @@ def networks_note(runs: list[Run]) -> str:
 # What sets how an adaptation run searched, beyond its model, init and reward: its budget,
 # the layers it adapted, its estimator, pairs a step and step rule, and how its noise was
 # sized. Not every key (the safeguard's, the episodes' are the run's config artifact).
+# The episode length and the centre's episodes too: a run on longer episodes starts lower (more
+# room to gain) and crashes more per episode, so runs of differing lengths must be told apart.
 ADAPTATION_KEYS = (
     "task.iterations",
+    "task.episode_s",
+    "task.centre_episodes",
     "task.last_layers",
     "optimizer.estimator",
     "optimizer.population",

@@ -80,14 +80,21 @@ def initial_policy(cfg: DictConfig) -> BehaviouralCloning:
 
 
 def policy_report(
-    family: PolicyFamily, weights: np.ndarray, test_loader, scene, target, episodes, seed
+    family: PolicyFamily,
+    weights: np.ndarray,
+    test_loader,
+    scene,
+    target,
+    episodes,
+    seed,
+    progress_every_s: float,
 ) -> tuple[dict, np.ndarray]:
     """Table 4's test losses and closed-loop target reward, and Table 5's scene predictions,
     of the policy with `weights`; and the reward % of each target episode it drove."""
     model = family.load(weights)
     losses = model.split_losses(test_loader)
     prediction = family.act(weights[None], scene[None])[0]
-    driven = drive_policy(model, target, episodes, seed)
+    driven = drive_policy(model, target, episodes, seed, 0, progress_every_s)
     metrics = {
         **{f"test_{name}_mse": value for name, value in losses.items()},
         **{f"scene_{label}": float(prediction[i]) for i, label in enumerate(LABELS)},
@@ -176,6 +183,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             target=test_domain,
             episodes=task.target_test_episodes,
             seed=cfg.seed,
+            progress_every_s=cfg.progress_every_s,
         )
         before, before_rewards = report(theta0)
         optimizer_cfg = OmegaConf.to_object(cfg.optimizer)

@@ -65,9 +65,11 @@ class EpochMetrics(LossHistory):
         )
 
 
-def drive(model: BehaviouralCloning, domain: dict, episodes: int, seed: int) -> dict[str, float]:
+def drive(
+    model: BehaviouralCloning, domain: dict, episodes: int, seed: int, progress_every_s: float
+) -> dict[str, float]:
     """Closed-loop: `episodes` driven by the network; the paper warns MSE is not driving."""
-    metrics = drive_policy(model, domain, episodes, seed).metrics
+    metrics = drive_policy(model, domain, episodes, seed, 0, progress_every_s).metrics
     keys = ("episodes", "crash_free_pct", "crashes", "crashes_per_km", "lane_violations_per_km")
     return {f"bc/eval_{k}": metrics[k] for k in (*keys, "km", "reward_pct")}
 
@@ -204,7 +206,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         )
         if task.eval_episodes:
             domain = OmegaConf.to_container(cfg.domain, resolve=True, enum_to_str=True)
-            metrics.update(drive(model, domain, task.eval_episodes, cfg.seed))
+            metrics.update(drive(model, domain, task.eval_episodes, cfg.seed, cfg.progress_every_s))
         log_metrics(metrics)
         log_policy(model, f"{cfg.model.name}-bc", version_tags(cfg))
         (state_dir / RESULT_FILE).write_text(json.dumps({"run_id": run_id, **metrics}))

@@ -139,7 +139,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     with tracked_run(
         cfg, run_name=f"evaluate-{cfg.model.name}-{cfg.domain.name}", tags=tags
     ) as run_id:
-        result = drive_policy(model, domain, task.episodes, cfg.seed, record=task.gif_episodes)
+        result = drive_policy(
+            model, domain, task.episodes, cfg.seed, task.gif_episodes, cfg.progress_every_s
+        )
         metrics = {f"evaluate/{k}": v for k, v in result.metrics.items()}
         groups = {key: breakdown(result.episodes, key) for key in BREAKDOWN_KEYS}
         for key, by_value in groups.items():
