@@ -431,6 +431,35 @@ def test_tables_4_5_claims_need_large_in_every_reward_setting(store):
     )
 
 
+def test_the_noise_claim_compares_laplace_and_gaussian_setting_by_setting(store):
+    from gfpas.report.claims import laplace_less_noisy
+    from gfpas.tracking import tags
+
+    experiment = store.create_experiment("noise_ablation")
+    assert laplace_less_noisy(store, Scope("smoke")).verdict == "not measured"
+
+    def search(noise: str, scale: str, best: float) -> None:
+        run_id = store.create_run(
+            experiment, tags={tags.TASK: "search", tags.PRESET: "smoke", tags.NOISE: noise,
+                              tags.STUDY: tags.NOISE_ABLATION_STUDY, tags.ESTIMATOR: "es",
+                              tags.NOISE_SCALE: scale},
+        ).info.run_id  # fmt: skip
+        store.log_metric(run_id, "search/final_best_reward", best)
+        store.set_terminated(run_id, "FINISHED")
+
+    # Laplace's mean is higher, carried by one setting; Gaussian is higher in the other two.
+    for scale, laplace, gaussian in (("0.05", -0.01, -0.20), ("0.1", -0.10, -0.09),
+                                     ("0.2", -0.10, -0.08)):  # fmt: skip
+        search("laplace", scale, laplace)
+        search("gaussian", scale, gaussian)
+    claim = laplace_less_noisy(store, Scope("smoke"))
+    assert claim.verdict == "not supported"
+    assert "es scale 0.05: -0.0100 vs -0.2000" in claim.evidence
+    assert "laplace higher in 1 of 3, mean -0.0700 vs -0.1233" in claim.evidence
+    search("laplace", "0.1", -0.05)  # the newest run of a setting counts: now 2 of 3
+    assert laplace_less_noisy(store, Scope("smoke")).verdict == "supported"
+
+
 def test_the_tables_say_how_each_adaptation_searched(store):
     experiment = store.create_experiment("four_case")
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from mlflow.tracking import MlflowClient
 
-from gfpas.report.runs import Scope, origin, tag
+from gfpas.report.runs import Scope, origin
 from gfpas.report.table import fmt
 from gfpas.report.tables import (
     FOUR_CASES,
@@ -20,7 +20,6 @@ from gfpas.report.tables import (
     crashes_per_episode,
     four_case_runs,
 )
-from gfpas.tracking import tags as tag_names
 
 # The bars this project set itself (issue "The study learns"), not the paper's figures.
 BC_CRASH_FREE_PCT = 90.0
@@ -290,23 +289,38 @@ def adapted_brakes(client: MlflowClient, scope: Scope) -> Claim:
 
 
 def laplace_less_noisy(client: MlflowClient, scope: Scope) -> Claim:
+    """Laplace against Gaussian setting by setting: the two runs of each estimator and scale
+    (the grid the paper searched) compared with each other, not pooled means alone."""
     from gfpas.report.figures import noise_ablation_runs
 
-    best: dict[str, list[float]] = {}
-    for run in noise_ablation_runs(client, scope).values():
-        value = run.data.metrics.get("search/final_best_reward")
-        if value is not None:
-            best.setdefault(tag(run, tag_names.NOISE), []).append(value)
-    if not {"laplace", "gaussian"} <= set(best):
-        return Claim("Fig. 3b", LAPLACE, "not measured", "the ablation runs are missing.")
-    mean = {k: sum(v) / len(v) for k, v in best.items()}
+    best = {
+        key: run.data.metrics["search/final_best_reward"]
+        for key, run in noise_ablation_runs(client, scope).items()
+        if "search/final_best_reward" in run.data.metrics
+    }
+    pairs = {
+        key[1:]: (value, best[("gaussian", *key[1:])])
+        for key, value in sorted(best.items())
+        if key[0] == "laplace" and ("gaussian", *key[1:]) in best
+    }
+    if not pairs:
+        return Claim(
+            "Fig. 3b", LAPLACE, "not measured", "no setting has both a laplace and a gaussian run."
+        )
+    wins = sum(laplace > gaussian for laplace, gaussian in pairs.values())
+    mean = [sum(pair[i] for pair in pairs.values()) / len(pairs) for i in (0, 1)]
+    each = "; ".join(
+        f"{estimator} scale {scale}: {laplace:.4f} vs {gaussian:.4f}"
+        for (estimator, scale), (laplace, gaussian) in pairs.items()
+    )
     return Claim(
         "Fig. 3b",
         LAPLACE,
-        _verdict(mean["laplace"] > mean["gaussian"]),
-        f"mean best search reward over the ablation's runs: laplace {mean['laplace']:.4f} "
-        f"({len(best['laplace'])} runs), gaussian {mean['gaussian']:.4f} "
-        f"({len(best['gaussian'])} runs), one seed each.",
+        # Higher on average and in most settings: one lucky child must not carry the grid.
+        _verdict(mean[0] > mean[1] and 2 * wins > len(pairs)),
+        f"best search reward, laplace vs gaussian, in each setting of the grid ({each}): "
+        f"laplace higher in {wins} of {len(pairs)}, mean {mean[0]:.4f} vs {mean[1]:.4f}; "
+        "one seed each.",
     )
 
 
