@@ -438,14 +438,23 @@ def test_the_noise_claim_compares_laplace_and_gaussian_setting_by_setting(store)
     experiment = store.create_experiment("noise_ablation")
     assert laplace_less_noisy(store, Scope("smoke")).verdict == "not measured"
 
-    def search(noise: str, scale: str, best: float) -> None:
+    def search(noise: str, scale: str, best: float, iterations: int = 10) -> None:
         run_id = store.create_run(
             experiment, tags={tags.TASK: "search", tags.PRESET: "smoke", tags.NOISE: noise,
                               tags.STUDY: tags.NOISE_ABLATION_STUDY, tags.ESTIMATOR: "es",
                               tags.NOISE_SCALE: scale},
         ).info.run_id  # fmt: skip
+        for step in range(iterations):
+            store.log_metric(run_id, "search_iteration/reward", best, step=step)
         store.log_metric(run_id, "search/final_best_reward", best)
         store.set_terminated(run_id, "FINISHED")
+
+    # Runs of one controller iteration: the best child is the first population's luck.
+    search("laplace", "0.05", -0.01, iterations=1)
+    search("gaussian", "0.05", -0.20, iterations=1)
+    claim = laplace_less_noisy(store, Scope("smoke"))
+    assert claim.verdict == "not measured"
+    assert claim.evidence.startswith("the ablation's runs made at most 1 controller iterations")
 
     # Laplace's mean is higher, carried by one setting; Gaussian is higher in the other two.
     for scale, laplace, gaussian in (("0.05", -0.01, -0.20), ("0.1", -0.10, -0.09),

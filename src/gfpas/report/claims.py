@@ -32,6 +32,10 @@ LOWER_LOSS = (
     "the small and large networks (the paper's: the searched ones) have lower test (target) loss "
     "than Bojarski's"
 )
+# Fig. 3b plots reward against controller iterations: with fewer, the two noises have drawn a
+# few populations and the estimator (es or spsa) has hardly acted (at 1 iteration both estimators
+# find the same best child), so no difference between the noises can show.
+ABLATION_MIN_ITERATIONS = 10
 LAPLACE = (
     "Laplace noise reaches slightly higher reward than Gaussian (the paper also says it is less "
     "noisy; one run per setting cannot test that)"
@@ -290,13 +294,33 @@ def adapted_brakes(client: MlflowClient, scope: Scope) -> Claim:
 
 def laplace_less_noisy(client: MlflowClient, scope: Scope) -> Claim:
     """Laplace against Gaussian setting by setting: the two runs of each estimator and scale
-    (the grid the paper searched) compared with each other, not pooled means alone."""
+    (the grid the paper searched) compared with each other, not pooled means alone. Runs too
+    short for the noise to have steered the controller measure nothing."""
     from gfpas.report.figures import noise_ablation_runs
 
-    best = {
-        key: run.data.metrics["search/final_best_reward"]
+    runs = {
+        key: run
         for key, run in noise_ablation_runs(client, scope).items()
         if "search/final_best_reward" in run.data.metrics
+    }
+    iterations = {
+        key: len(client.get_metric_history(run.info.run_id, "search_iteration/reward"))
+        for key, run in runs.items()
+    }
+    if runs and max(iterations.values()) < ABLATION_MIN_ITERATIONS:
+        return Claim(
+            "Fig. 3b",
+            LAPLACE,
+            "not measured",
+            f"the ablation's runs made at most {max(iterations.values())} controller "
+            f"iterations (preset.search_ablation_child_trainings); a difference needs "
+            f"{ABLATION_MIN_ITERATIONS}: before that the best child is a draw of the first "
+            "populations, which the estimator has not yet shaped.",
+        )
+    best = {
+        key: run.data.metrics["search/final_best_reward"]
+        for key, run in runs.items()
+        if iterations[key] >= ABLATION_MIN_ITERATIONS
     }
     pairs = {
         key[1:]: (value, best[("gaussian", *key[1:])])
