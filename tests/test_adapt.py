@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import logging
 import pickle
 
 import numpy as np
@@ -217,15 +218,23 @@ def guarded_plan(iterations: int, compare: str = "fixed") -> AdaptPlan:
     )
 
 
-def test_the_safeguard_takes_back_a_step_that_made_the_centre_worse(tmp_path):
+def test_the_safeguard_takes_back_a_step_that_made_the_centre_worse(tmp_path, caplog):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
     # The centre drives 50 % at the start, 40 % after the first step (taken back), 60 % after
     # the second (kept) and 55 % after the third (taken back: the run returns the 60 % one).
     rollouts = ScriptedBackend([50, 40, 60, 55])
     records = []
-    state, life = adapt(
-        optimizer, 5, rollouts, guarded_plan(3), 0, Checkpointer(tmp_path), observe=records.append
-    )
+    with caplog.at_level(logging.INFO, logger="gfpas.adapt.loop"):
+        state, life = adapt(
+            optimizer, 5, rollouts, guarded_plan(3), 0, Checkpointer(tmp_path),
+            observe=records.append,
+        )  # fmt: skip
+    # The log says each decision, a step kept as a step taken back.
+    decisions = [line for line in caplog.messages if line.startswith("iteration ")]
+    assert [line.rsplit(": ", 1)[-1] for line in decisions] == [
+        "step taken back, step scale 0.5", "step kept", "step taken back, step scale 0.25"
+    ]  # fmt: skip
+    assert decisions[1] == "iteration 2: centre reward 60.0 % (best kept 50.0 %): step kept"
     assert life.centre_rewards == pytest.approx([50, 40, 60, 55])
     assert life.kept_rewards == pytest.approx([50, 50, 60, 60])
     assert life.undone_steps == 2

@@ -254,20 +254,23 @@ class _AdaptHooks(es_loop.Hooks):
         if guard.enabled and kept and self._worse(state):
             lifetime.undone_steps += 1
             kept.append(kept[-1])
-            judged = (
-                f"best kept {max(kept):.1f} %"
-                if guard.compare is Comparison.fixed
-                else f"{self.paired_margin:+.1f} points against the kept one on fresh episodes"
-            )
             log.info(
                 "iteration %d: centre reward %.1f %% (%s): step taken back, step scale %.3g",
                 state.iteration,
                 self.centre_reward,
-                judged,
+                self._judged(),
                 state.step_scale * guard.shrink,
             )
             kept_state = {name: array.copy() for name, array in self.kept.items()}
             return state.replace(**kept_state, step_scale=state.step_scale * guard.shrink), True
+        if guard.enabled and kept:
+            # Said as a step taken back is: a reader of the log sees every decision.
+            log.info(
+                "iteration %d: centre reward %.1f %% (%s): step kept",
+                state.iteration,
+                self.centre_reward,
+                self._judged(),
+            )
         kept.append(self.centre_reward)
         if guard.enabled:
             self.kept = {
@@ -277,6 +280,12 @@ class _AdaptHooks(es_loop.Hooks):
             }
             state = state.replace(step_scale=min(1.0, state.step_scale * guard.grow))
         return state, False
+
+    def _judged(self) -> str:
+        """What the safeguard compared the centre just driven with, and how it drove."""
+        if self.plan.safeguard.compare is Comparison.fixed:
+            return f"best kept {max(self.lifetime.kept_rewards):.1f} %"
+        return f"{self.paired_margin:+.1f} points against the kept one on fresh episodes"
 
     def _worse(self, state: ESState) -> bool:
         """fixed: below the best kept on the fixed episodes. paired: below the centre kept
