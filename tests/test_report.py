@@ -386,18 +386,21 @@ def test_runs_of_a_stand_in_changed_since_its_bc_run_stay_out_of_the_tables(stor
 
 def test_a_claim_of_both_models_is_not_supported_by_one(store):
     from gfpas.report.claims import demo_crashes_less
+    from gfpas.report.tables import four_case_runs
     from gfpas.tracking import tags
 
     experiment = store.create_experiment("four_case")
 
-    def case(model: str, init: str, crashes: int) -> None:
+    def case(model: str, init: str, crashes: int, episode_s: str = "20.0") -> str:
         run_id = store.create_run(
             experiment, tags={tags.TASK: "adapt", tags.PRESET: "smoke", tags.MODEL: model,
                               tags.INIT: init, tags.REWARD_ON: "T"},
         ).info.run_id  # fmt: skip
+        store.log_param(run_id, "task.episode_s", episode_s)
         store.log_metric(run_id, "adapt/total_crashes", crashes)
         store.log_metric(run_id, "adapt/total_episodes", 100)
         store.set_terminated(run_id, "FINISHED")
+        return run_id
 
     case("bojarski", "random", 90)
     case("bojarski", "demo", 20)
@@ -408,6 +411,16 @@ def test_a_claim_of_both_models_is_not_supported_by_one(store):
     assert "large: no finished run of each case" in claim.evidence
     case("large", "random", 50)  # 0.25 / 0.5: a ratio of 0.5 fails the bar of a third
     assert demo_crashes_less(store, Scope("smoke")).verdict == "not supported"
+    # A newer random case on longer episodes is not compared with the demonstration's.
+    longer = case("large", "random", 99, episode_s="40.0")
+    assert four_case_runs(store, Scope("smoke"))[("large", "random")].info.run_id != longer
+    assert demo_crashes_less(store, Scope("smoke")).verdict == "not supported"
+    longer_demo = case("large", "demo", 30, episode_s="40.0")  # 0.30 / 0.99: now alike
+    chosen = four_case_runs(store, Scope("smoke"))
+    assert {k: r.info.run_id for k, r in chosen.items() if k[0] == "large"} == {
+        ("large", "random"): longer, ("large", "demo"): longer_demo
+    }  # fmt: skip
+    assert demo_crashes_less(store, Scope("smoke")).verdict == "supported"
 
 
 def test_tables_4_5_claims_need_large_in_every_reward_setting(store):

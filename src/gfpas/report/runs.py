@@ -149,9 +149,8 @@ def networks_note(runs: list[Run]) -> str:
 
 # What sets how an adaptation run searched, beyond its model, init and reward: its budget,
 # the layers it adapted, its estimator, pairs a step and step rule, and how its noise was
-# sized. Not every key (the safeguard's, the episodes' are the run's config artifact).
-# The episode length and the centre's episodes too: a run on longer episodes starts lower (more
-# room to gain) and crashes more per episode, so runs of differing lengths must be told apart.
+# sized, and its episodes: a run on longer episodes starts lower (more room to gain) and crashes
+# more per episode. Not every key (the safeguard's are in the run's config artifact).
 ADAPTATION_KEYS = (
     "task.iterations",
     "task.episode_s",

@@ -287,11 +287,35 @@ def _comparisons(strategies: list[str]) -> list[tuple[str, list[str]]]:
     return pairs
 
 
+# The params that make two adaptations' episodes alike: their length and the centre's count.
+EPISODE_PARAMS = ("task.episode_s", "task.centre_episodes")
+
+
 def four_case_runs(client: MlflowClient, scope: Scope) -> dict:
-    return newest_by(
-        runs_of_trained_models(client, "adapt", scope, f"tags.`{tag_names.REWARD_ON}` = 'T'"),
-        lambda r: (network(r), tag(r, tag_names.INIT)),
-    )
+    """The newest demonstration-initialised run of each network, and the newest random one on
+    the same episodes: a case on 40-s episodes crashes more per episode than one on 20-s
+    episodes, so the two cases of a network are compared on alike episodes or not at all."""
+    runs = runs_of_trained_models(client, "adapt", scope, f"tags.`{tag_names.REWARD_ON}` = 'T'")
+    chosen = newest_by(runs, lambda r: (network(r), tag(r, tag_names.INIT)))
+
+    def episodes(run: Run) -> tuple:
+        return tuple(run.data.params.get(key) for key in EPISODE_PARAMS)
+
+    for (net, init), demo in list(chosen.items()):
+        if init != "demo":
+            continue
+        alike = [
+            r
+            for r in runs
+            if network(r) == net
+            and tag(r, tag_names.INIT) == "random"
+            and episodes(r) == episodes(demo)
+        ]
+        if alike:
+            chosen[(net, "random")] = alike[0]
+        else:
+            chosen.pop((net, "random"), None)
+    return chosen
 
 
 def table3(client: MlflowClient, scope: Scope, paper: dict) -> Table:
