@@ -467,7 +467,7 @@ def test_the_noise_claim_compares_laplace_and_gaussian_setting_by_setting(store)
     search("gaussian", "0.05", -0.20, iterations=1)
     claim = laplace_less_noisy(store, Scope("smoke"))
     assert claim.verdict == "not measured"
-    assert claim.evidence.startswith("the ablation's runs made at most 1 controller iterations")
+    assert claim.evidence.startswith("the ablation's runs made at most 1 controller iteration (")
 
     # Laplace's mean is higher, carried by one setting; Gaussian is higher in the other two.
     for scale, laplace, gaussian in (("0.05", -0.01, -0.20), ("0.1", -0.10, -0.09),

@@ -307,14 +307,15 @@ def laplace_less_noisy(client: MlflowClient, scope: Scope) -> Claim:
         key: len(client.get_metric_history(run.info.run_id, "search_iteration/reward"))
         for key, run in runs.items()
     }
-    if runs and max(iterations.values()) < ABLATION_MIN_ITERATIONS:
+    most = max(iterations.values(), default=0)
+    if runs and most < ABLATION_MIN_ITERATIONS:
         return Claim(
             "Fig. 3b",
             LAPLACE,
             "not measured",
-            f"the ablation's runs made at most {max(iterations.values())} controller "
-            f"iterations (preset.search_ablation_child_trainings); a difference needs "
-            f"{ABLATION_MIN_ITERATIONS}: before that the best child is a draw of the first "
+            f"the ablation's runs made at most {most} controller iteration"
+            f"{'' if most == 1 else 's'} (preset.search_ablation_child_trainings); a "
+            f"difference needs {ABLATION_MIN_ITERATIONS}: before that the best child is a draw of the first "
             "populations, which the estimator has not yet shaped.",
         )
     best = {
