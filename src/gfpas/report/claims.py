@@ -315,8 +315,8 @@ def laplace_less_noisy(client: MlflowClient, scope: Scope) -> Claim:
             "not measured",
             f"the ablation's runs made at most {most} controller iteration"
             f"{'' if most == 1 else 's'} (preset.search_ablation_child_trainings); a "
-            f"difference needs {ABLATION_MIN_ITERATIONS}: before that the best child is a draw of the first "
-            "populations, which the estimator has not yet shaped.",
+            f"difference needs {ABLATION_MIN_ITERATIONS}: before that the best child is a draw "
+            "of the first populations, which the estimator has not yet shaped.",
         )
     best = {
         key: run.data.metrics["search/final_best_reward"]
