@@ -1,8 +1,11 @@
 from __future__ import annotations
 
+import functools
 import os
+import signal
 import subprocess
 import sys
+import threading
 import time
 from multiprocessing import shared_memory
 from pathlib import Path
@@ -22,6 +25,7 @@ from gfpas.es import (
     optimize,
 )
 from gfpas.tasks import run_task
+from gfpas.termination import Terminated, signals_raise
 
 
 @pytest.mark.parametrize("noise_table_size", [0, 5000])
@@ -73,6 +77,35 @@ def test_workers_run_single_threaded_blas():
     with ProcessBackend(workers=1) as backend:
         (pools,) = backend._pool.map(blas_threads, [0])
     assert pools and all(threads == 1 for threads in pools)
+
+
+def mark_then_sleep(marker: str, theta: np.ndarray, seed: int) -> float:
+    Path(marker).touch()
+    time.sleep(60)
+    return 0.0
+
+
+def test_a_signalled_evaluation_stops_its_workers_instead_of_waiting_for_them(tmp_path):
+    """SIGTERM while a process backend's work is in flight (a search's child trainings take
+    minutes each) ends the run at once: the workers are terminated, not waited for."""
+    marker = tmp_path / "started"
+    opt = GradientFreeOptimizer(OptimizerConfig(population=1))
+    population, _ = opt.ask(opt.init(np.zeros(4), seed=0))
+    workers = []
+
+    def signal_once_started(backend: ProcessBackend) -> None:
+        deadline = time.monotonic() + 60
+        while not marker.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        workers.extend(backend._pool._processes.values())
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    with signals_raise(), pytest.raises(Terminated), ProcessBackend(workers=1) as backend:
+        threading.Thread(target=signal_once_started, args=(backend,), daemon=True).start()
+        backend.evaluate(functools.partial(mark_then_sleep, str(marker)), population)
+    assert marker.exists()
+    # Waited for, the worker would have finished its member and exited 0 at shutdown.
+    assert [worker.exitcode for worker in workers] == [-signal.SIGTERM]
 
 
 def blas_threads(_: int) -> list[int]:

@@ -4,6 +4,10 @@ A spawned worker outlives a parent killed with SIGKILL (which runs no cleanup): 
 its shard or rollouts for no one, and holds the multiprocessing resource tracker open, which
 exits only once every worker has. Each worker here asks the kernel for SIGKILL when its parent
 dies (Linux's PR_SET_PDEATHSIG), or elsewhere watches for being orphaned.
+
+A pool left by an exception (SIGTERM, Ctrl-C, an error) stops its workers at once rather than
+waiting for the work in flight, whose results no one will read: a search's child training
+takes minutes, and a SIGTERM'd search used to sit out the two in flight before it ended.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from types import TracebackType
 from typing import Any
 
 # From <linux/prctl.h>.
@@ -25,12 +30,36 @@ _PR_SET_PDEATHSIG = 1
 _WATCH_EVERY_S = 0.5
 
 
+class WorkerPool(ProcessPoolExecutor):
+    """A ProcessPoolExecutor that, left by an exception, stops its workers (:meth:`stop`)
+    instead of waiting for them to finish."""
+
+    def stop(self) -> None:
+        """End every worker now, cancel the work not started, and wait only for the pool's
+        own threads. The futures in flight fail (BrokenProcessPool)."""
+        # Python 3.14 has terminate_workers(); until then the pool's processes are reached
+        # through the attribute it keeps them in (None once the pool has shut down).
+        for process in list((self._processes or {}).values()):
+            process.terminate()
+        self.shutdown(wait=True, cancel_futures=True)
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> bool | None:
+        if exc_type is not None:
+            self.stop()
+        return super().__exit__(exc_type, exc, traceback)
+
+
 def worker_pool(
     workers: int, initializer: Callable[..., None] | None = None, initargs: tuple[Any, ...] = ()
-) -> ProcessPoolExecutor:
+) -> WorkerPool:
     """A pool of `workers` spawned processes, each running `initializer(*initargs)` first, that
     die with this process however it ends."""
-    return ProcessPoolExecutor(
+    return WorkerPool(
         workers,
         mp_context=multiprocessing.get_context("spawn"),
         initializer=_start_worker,

@@ -352,15 +352,20 @@ class ProcessBackend:
         )
         return np.array([value for [value] in values], dtype=np.float64)
 
-    def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+    def close(self, abandon: bool = False) -> None:
+        """Shut the pool down once its work is done, or (`abandon`) stop its workers at once:
+        a run that is ending on an exception reads no more results."""
+        if abandon:
+            self._pool.stop()
+        else:
+            self._pool.shutdown(wait=True, cancel_futures=True)
         self._blocks.close()
 
     def __enter__(self) -> ProcessBackend:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        self.close(abandon=exc_type is not None)
 
 
 class _EvaluationActor:
