@@ -451,13 +451,24 @@ def test_the_noise_claim_compares_laplace_and_gaussian_setting_by_setting(store)
     experiment = store.create_experiment("noise_ablation")
     assert laplace_less_noisy(store, Scope("smoke")).verdict == "not measured"
 
-    def search(noise: str, scale: str, best: float, iterations: int = 10) -> None:
-        run_id = store.create_run(
-            experiment, tags={tags.TASK: "search", tags.PRESET: "smoke", tags.NOISE: noise,
-                              tags.STUDY: tags.NOISE_ABLATION_STUDY, tags.ESTIMATOR: "es",
-                              tags.NOISE_SCALE: scale},
-        ).info.run_id  # fmt: skip
-        for step in range(iterations):
+    def search(
+        noise: str, scale: str, best: float, iterations: int = 10, killed_after: int = 0
+    ) -> None:
+        """A finished run of `iterations` controller iterations; `killed_after` > 0: a run
+        killed after that many of them and a second that resumed it and did the rest."""
+        run_tags = {tags.TASK: "search", tags.PRESET: "smoke", tags.NOISE: noise,
+                    tags.STUDY: tags.NOISE_ABLATION_STUDY, tags.ESTIMATOR: "es",
+                    tags.NOISE_SCALE: scale}  # fmt: skip
+        first = 0
+        if killed_after:
+            killed = store.create_run(experiment, tags=run_tags).info.run_id
+            for step in range(killed_after):
+                store.log_metric(killed, "search_iteration/reward", best, step=step)
+            store.set_terminated(killed, "KILLED")
+            run_tags = {**run_tags, tags.RESUMED_FROM_RUN: killed}
+            first = killed_after
+        run_id = store.create_run(experiment, tags=run_tags).info.run_id
+        for step in range(first, iterations):
             store.log_metric(run_id, "search_iteration/reward", best, step=step)
         store.log_metric(run_id, "search/final_best_reward", best)
         store.set_terminated(run_id, "FINISHED")
@@ -480,6 +491,13 @@ def test_the_noise_claim_compares_laplace_and_gaussian_setting_by_setting(store)
     assert "laplace higher in 1 of 3, mean -0.0700 vs -0.1233" in claim.evidence
     search("laplace", "0.1", -0.05)  # the newest run of a setting counts: now 2 of 3
     assert laplace_less_noisy(store, Scope("smoke")).verdict == "supported"
+
+    # A run resumed after 8 of its 10 iterations counts all 10, not the 2 it logged itself.
+    search("laplace", "0.4", -0.30, killed_after=8)
+    search("gaussian", "0.4", -0.01)
+    claim = laplace_less_noisy(store, Scope("smoke"))
+    assert "es scale 0.4: -0.3000 vs -0.0100" in claim.evidence
+    assert "laplace higher in 2 of 4" in claim.evidence
 
 
 def test_the_tables_say_how_each_adaptation_searched(store):

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from mlflow.tracking import MlflowClient
 
-from gfpas.report.runs import Scope, origin
+from gfpas.report.runs import Scope, metric_history, origin
 from gfpas.report.table import fmt
 from gfpas.report.tables import (
     FOUR_CASES,
@@ -303,8 +303,9 @@ def laplace_less_noisy(client: MlflowClient, scope: Scope) -> Claim:
         for key, run in noise_ablation_runs(client, scope).items()
         if "search/final_best_reward" in run.data.metrics
     }
+    # Over the resume chain: a run killed and resumed holds only the iterations after it.
     iterations = {
-        key: len(client.get_metric_history(run.info.run_id, "search_iteration/reward"))
+        key: len(metric_history(client, run, "search_iteration/reward")[0])
         for key, run in runs.items()
     }
     most = max(iterations.values(), default=0)
