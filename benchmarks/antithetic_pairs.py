@@ -18,6 +18,8 @@ import argparse
 import numpy as np
 from mlflow.tracking import MlflowClient
 
+from gfpas.report.runs import metric_history
+
 # A 40-s episode driven to its end without a lane-change penalty scores 100 %; under this,
 # it ended early (a crash) or lost reward.
 FULL_REWARD_PCT = 99.5
@@ -29,8 +31,12 @@ def main() -> None:
     parser.add_argument("--run", required=True, help="a task=adapt run id")
     args = parser.parse_args()
     client = MlflowClient(args.tracking_uri)
-    logged = client.get_metric_history(args.run, "adapt_episode/reward_pct")
-    rewards = np.array([m.value for m in sorted(logged, key=lambda m: m.step)])
+    run = client.get_run(args.run)
+    per_member = run.data.params.get("task.episodes_per_member")
+    if per_member != "1":
+        raise SystemExit(f"run {args.run}: task.episodes_per_member={per_member}, this reads 1")
+    _, values = metric_history(client, run, "adapt_episode/reward_pct")  # over resumes too
+    rewards = np.array(values)
     if rewards.size < 4 or rewards.size % 2:
         raise SystemExit(f"run {args.run}: {rewards.size} member episodes, need pairs")
     pairs = rewards.reshape(-1, 2)

@@ -92,20 +92,25 @@ def test_a_signalled_evaluation_stops_its_workers_instead_of_waiting_for_them(tm
     opt = GradientFreeOptimizer(OptimizerConfig(population=1))
     population, _ = opt.ask(opt.init(np.zeros(4), seed=0))
     workers = []
+    left = threading.Event()  # set once the handler is gone: a SIGTERM then would end pytest
 
     def signal_once_started(backend: ProcessBackend) -> None:
         deadline = time.monotonic() + 60
-        while not marker.exists() and time.monotonic() < deadline:
+        while not marker.exists() and time.monotonic() < deadline and not left.is_set():
             time.sleep(0.05)
-        workers.extend(backend._pool._processes.values())
-        os.kill(os.getpid(), signal.SIGTERM)
+        if marker.exists() and not left.is_set():
+            workers.extend(backend._pool._processes.values())
+            os.kill(os.getpid(), signal.SIGTERM)
 
-    with signals_raise(), pytest.raises(Terminated), ProcessBackend(workers=1) as backend:
-        threading.Thread(target=signal_once_started, args=(backend,), daemon=True).start()
-        backend.evaluate(functools.partial(mark_then_sleep, str(marker)), population)
+    try:
+        with signals_raise(), pytest.raises(Terminated), ProcessBackend(workers=1) as backend:
+            threading.Thread(target=signal_once_started, args=(backend,), daemon=True).start()
+            backend.evaluate(functools.partial(mark_then_sleep, str(marker)), population)
+    finally:
+        left.set()
     assert marker.exists()
     # Waited for, the worker would have finished its member and exited 0 at shutdown.
-    assert [worker.exitcode for worker in workers] == [-signal.SIGTERM]
+    assert [worker.exitcode for worker in workers] == [-signal.SIGKILL]
 
 
 def blas_threads(_: int) -> list[int]:

@@ -5,7 +5,7 @@ its shard or rollouts for no one, and holds the multiprocessing resource tracker
 exits only once every worker has. Each worker here asks the kernel for SIGKILL when its parent
 dies (Linux's PR_SET_PDEATHSIG), or elsewhere watches for being orphaned.
 
-A pool left by an exception (SIGTERM, Ctrl-C, an error) stops its workers at once rather than
+A pool left by an exception (SIGTERM, Ctrl-C, an error) kills its workers at once rather than
 waiting for the work in flight, whose results no one will read: a search's child training
 takes minutes, and a SIGTERM'd search used to sit out the two in flight before it ended.
 """
@@ -35,12 +35,14 @@ class WorkerPool(ProcessPoolExecutor):
     instead of waiting for them to finish."""
 
     def stop(self) -> None:
-        """End every worker now, cancel the work not started, and wait only for the pool's
+        """Kill every worker now, cancel the work not started, and wait only for the pool's
         own threads. The futures in flight fail (BrokenProcessPool)."""
-        # Python 3.14 has terminate_workers(); until then the pool's processes are reached
+        # SIGKILL, not SIGTERM: a worker inside Lightning's fit has Lightning's SIGTERM handler,
+        # which only stops the training at its next batch and lets the worker take the next
+        # task. Python 3.14 has kill_workers(); until then the pool's processes are reached
         # through the attribute it keeps them in (None once the pool has shut down).
         for process in list((self._processes or {}).values()):
-            process.terminate()
+            process.kill()
         self.shutdown(wait=True, cancel_futures=True)
 
     def __exit__(
