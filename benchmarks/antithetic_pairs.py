@@ -20,7 +20,7 @@ from mlflow.tracking import MlflowClient
 
 from gfpas.report.runs import metric_history
 
-# A 40-s episode driven to its end without a lane-change penalty scores 100 %; under this,
+# An episode driven to its time limit without a lane-change penalty scores 100 %; under this,
 # it ended early (a crash) or lost reward.
 FULL_REWARD_PCT = 99.5
 

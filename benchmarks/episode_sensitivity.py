@@ -15,9 +15,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
 import torch
 from omegaconf import OmegaConf
 
+from gfpas.adapt.policy import PolicyFamily
 from gfpas.app import CONF_DIR
 from gfpas.models.cloning import BehaviouralCloning, load_policy_checkpoint
 from gfpas.models.closed_loop import drive_policy
@@ -41,11 +43,12 @@ def main() -> None:
     domain.pop("defaults", None)
     rows = [("the policy", rewards(model, domain, args.episodes))]
     rows.append(("the policy again", rewards(model, domain, args.episodes)))
-    weight, bias = list(model.parameters())[-2:]
-    generator = torch.Generator().manual_seed(0)
-    with torch.no_grad():
-        for parameter in (weight, bias):
-            parameter.mul_(1 + args.relative * torch.randn(parameter.shape, generator=generator))
+    # The output layer as task.last_layers=1 adapts it.
+    family = PolicyFamily(model)
+    weights, last = family.flat(), family.in_last_layers(1)
+    noise = np.random.default_rng(0).standard_normal(int(last.sum()))
+    weights[last] *= (1 + args.relative * noise).astype(np.float32)
+    family.load(weights)
     rows.append(
         (f"output layer × (1 + {args.relative:g}·N(0, 1))", rewards(model, domain, args.episodes))
     )

@@ -87,7 +87,7 @@ def mark_then_sleep(marker: str, theta: np.ndarray, seed: int) -> float:
 
 def test_a_signalled_evaluation_stops_its_workers_instead_of_waiting_for_them(tmp_path):
     """SIGTERM while a process backend's work is in flight (a search's child trainings take
-    minutes each) ends the run at once: the workers are terminated, not waited for."""
+    minutes each) ends the run at once: the workers are killed, not waited for."""
     marker = tmp_path / "started"
     opt = GradientFreeOptimizer(OptimizerConfig(population=1))
     population, _ = opt.ask(opt.init(np.zeros(4), seed=0))
