@@ -238,6 +238,10 @@ def test_the_safeguard_takes_back_a_step_that_made_the_centre_worse(tmp_path, ca
     assert life.centre_rewards == pytest.approx([50, 40, 60, 55])
     assert life.kept_rewards == pytest.approx([50, 50, 60, 60])
     assert life.undone_steps == 2
+    # The fixed episodes of the start and of the kept centre (the 60 % one, not the last 55 %
+    # one driven), episode by episode: the final metrics pair them for the gain's error.
+    assert life.start_centre_episode_rewards == pytest.approx([50, 50])
+    assert life.kept_centre_episode_rewards == pytest.approx([60, 60])
     drives = [r for r in records if isinstance(r, CentreDriven)]
     assert [r.undone for r in drives] == [False, True, False, True]
     assert [r.kept_reward_pct for r in drives] == pytest.approx([50, 50, 60, 60])
@@ -687,6 +691,14 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
     assert metrics["adapt/initial_centre_reward_pct"] == life["centre_rewards"][0]
     assert metrics["adapt/final_centre_reward_pct"] == life["kept_rewards"][-1]
     assert metrics["adapt/last_driven_centre_reward_pct"] == life["centre_rewards"][-1]
+    # The centre's gain, paired over its fixed episodes, is the difference of its two means.
+    gain = np.subtract(life["kept_centre_episode_rewards"], life["start_centre_episode_rewards"])
+    assert metrics["adapt/centre_reward_gain_pct"] == pytest.approx(
+        metrics["adapt/final_centre_reward_pct"] - metrics["adapt/initial_centre_reward_pct"]
+    )
+    assert metrics["adapt/centre_reward_gain_se_pct"] == pytest.approx(
+        np.std(gain, ddof=1) / np.sqrt(gain.size), nan_ok=True
+    )
     # The adapted policy is a checkpoint that loads like a BC one (task=evaluate drives it).
     adapted = BehaviouralCloning.load_from_checkpoint(result["policy"], weights_only=True)
     assert sum(p.numel() for p in adapted.parameters()) == metrics["adapt/params"]
@@ -828,7 +840,9 @@ def test_the_adapted_policys_gain_is_paired_episode_by_episode():
     from gfpas.report.claims import paired_gain_text
     from gfpas.tasks.adapt import paired_gain
 
-    gain = paired_gain(np.array([50.0, 100.0, 80.0, 20.0]), np.array([60.0, 100.0, 70.0, 60.0]))
+    gain = paired_gain(
+        np.array([50.0, 100.0, 80.0, 20.0]), np.array([60.0, 100.0, 70.0, 60.0]), "target"
+    )
     se = np.std([10.0, 0.0, -10.0, 40.0], ddof=1) / 2
     assert gain == {
         "target_reward_gain_pct": pytest.approx(10.0),

@@ -423,6 +423,38 @@ def test_a_claim_of_both_models_is_not_supported_by_one(store):
     assert demo_crashes_less(store, Scope("smoke")).verdict == "supported"
 
 
+def test_the_adaptation_claim_gives_the_centres_gain_with_its_standard_error(store):
+    from gfpas.report.claims import demo_adapts
+    from gfpas.tracking import tags
+
+    experiment = store.create_experiment("four_case")
+
+    def case(model: str, metrics: dict[str, float]) -> None:
+        run_id = store.create_run(
+            experiment, tags={tags.TASK: "adapt", tags.PRESET: "smoke", tags.MODEL: model,
+                              tags.INIT: "demo", tags.REWARD_ON: "T"},
+        ).info.run_id  # fmt: skip
+        store.log_param(run_id, "task.episode_s", "20.0")
+        for key, value in metrics.items():
+            store.log_metric(run_id, key, value)
+        store.set_terminated(run_id, "FINISHED")
+
+    start_end = {"adapt/initial_centre_reward_pct": 80.0, "adapt/final_centre_reward_pct": 92.0}
+    converged = {"adapt/converged": 1.0, "adapt/centre_iterations": 6}
+    case("bojarski", start_end | converged | {
+        "adapt/centre_reward_gain_pct": 12.0, "adapt/centre_reward_gain_se_pct": 4.5,
+        "adapt/centre_episodes_better": 9, "adapt/centre_episodes_worse": 2,
+    })  # fmt: skip
+    case("large", start_end | converged)  # a run from before the paired gain was logged
+    claim = demo_adapts(store, Scope("smoke"))
+    assert claim.verdict == "supported"  # the bar is the gain; its error is the reader's
+    assert (
+        "bojarski: centre target reward 80.0 → 92.0 % (+12.0 ± 4.5 points, 9 episodes better "
+        "/ 2 worse), converged after 5 iterations" in claim.evidence
+    )
+    assert "large: centre target reward 80.0 → 92.0 % (+12.0 points), converged" in claim.evidence
+
+
 def test_tables_4_5_claims_need_large_in_every_reward_setting(store):
     from gfpas.report.claims import adapted_brakes
     from gfpas.tracking import tags

@@ -39,6 +39,10 @@ class Lifetime:
     # The reward % of the centre kept at each iteration: the driven one, or where the
     # safeguard took the step back, the one kept before it (the policy the run would return).
     kept_rewards: list[float] = field(default_factory=list)
+    # The reward % of each fixed centre episode: the starting policy's, and the kept centre's
+    # (the same episodes, so their difference pairs episode by episode: the gain's spread).
+    start_centre_episode_rewards: list[float] = field(default_factory=list)
+    kept_centre_episode_rewards: list[float] = field(default_factory=list)
     # Steps the safeguard took back.
     undone_steps: int = 0
     # The totals when convergence was first detected; None until then.
@@ -71,6 +75,8 @@ class Lifetime:
             "episode_rewards": self.episode_rewards,
             "centre_rewards": self.centre_rewards,
             "kept_rewards": self.kept_rewards,
+            "start_centre_episode_rewards": self.start_centre_episode_rewards,
+            "kept_centre_episode_rewards": self.kept_centre_episode_rewards,
             "undone_steps": self.undone_steps,
             "at_convergence": self.at_convergence,
         }
@@ -85,6 +91,9 @@ class Lifetime:
             episode_rewards=list(data["episode_rewards"]),
             centre_rewards=list(data["centre_rewards"]),
             kept_rewards=list(data["kept_rewards"]),
+            # Absent from checkpoints written before they were kept: the run resumes without.
+            start_centre_episode_rewards=list(data.get("start_centre_episode_rewards", [])),
+            kept_centre_episode_rewards=list(data.get("kept_centre_episode_rewards", [])),
             undone_steps=data["undone_steps"],
             at_convergence=data["at_convergence"],
         )

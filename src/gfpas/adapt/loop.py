@@ -197,6 +197,7 @@ class _AdaptHooks(es_loop.Hooks):
         self.centre = centre_jobs(seed, plan.reward_on, plan.centre_episodes)
         self.lifetime = Lifetime()
         self.centre_reward = float("nan")
+        self.centre_episode_rewards: list[float] = []
         self.paired_margin = float("nan")
         self.kept: dict[str, np.ndarray] = {}
 
@@ -212,17 +213,20 @@ class _AdaptHooks(es_loop.Hooks):
             **{_KEPT + name: array for name, array in self.kept.items()},
         }
 
-    def _drive(self, theta: np.ndarray, jobs: list[EpisodeJob]) -> float:
-        """`theta` drives `jobs`, counted in the lifetime as the centre's; its mean reward %.
+    def _drive(self, theta: np.ndarray, jobs: list[EpisodeJob]) -> list[float]:
+        """`theta` drives `jobs`, counted in the lifetime as the centre's; each one's reward %.
         One member per episode, so they drive in lockstep and split across workers."""
         driven = self.backend.evaluate_chunks(theta, None, [[job] for job in jobs])
         episodes = [e for member in driven for e in member]
         self.lifetime.add(episodes, centre=True)
-        return float(np.mean([e.reward_pct for e in episodes]))
+        return [e.reward_pct for e in episodes]
 
     def before_step(self, state: ESState) -> tuple[ESState, bool]:
-        self.centre_reward = self._drive(state.theta, self.centre)
+        self.centre_episode_rewards = self._drive(state.theta, self.centre)
+        self.centre_reward = float(np.mean(self.centre_episode_rewards))
         lifetime = self.lifetime
+        if not lifetime.centre_rewards:  # the starting policy (not a resumed run's first drive)
+            lifetime.start_centre_episode_rewards = list(self.centre_episode_rewards)
         lifetime.centre_rewards.append(self.centre_reward)
         state, undone = self._safeguard(state)
         # The kept centre's reward: a step taken back (by the paired safeguard, even one that
@@ -272,6 +276,7 @@ class _AdaptHooks(es_loop.Hooks):
                 self._judged(),
             )
         kept.append(self.centre_reward)
+        lifetime.kept_centre_episode_rewards = list(self.centre_episode_rewards)
         if guard.enabled:
             self.kept = {
                 name: getattr(state, name).copy()
@@ -298,7 +303,9 @@ class _AdaptHooks(es_loop.Hooks):
             return self.centre_reward < max(self.lifetime.kept_rewards) + threshold
         plan = self.plan
         jobs = paired_jobs(self.seed, state.iteration, plan.reward_on, plan.centre_episodes)
-        self.paired_margin = self._drive(state.theta, jobs) - self._drive(self.kept["theta"], jobs)
+        self.paired_margin = float(
+            np.mean(self._drive(state.theta, jobs)) - np.mean(self._drive(self.kept["theta"], jobs))
+        )
         return self.paired_margin < threshold
 
     def after_step(self, state, info, evaluated, previous) -> bool:

@@ -156,7 +156,7 @@ def demo_adapts(client: MlflowClient, scope: Scope) -> Claim:
         )
         parts.append(
             f"{model}: centre target reward {start:.1f} → {end:.1f} % "
-            f"({end - start:+.1f} points), {'converged' if converged else 'not converged'} "
+            f"({paired_gain_text(m, 'centre')}), {'converged' if converged else 'not converged'} "
             f"after {m.get('adapt/centre_iterations', 0) - 1:.0f} iterations, "
             f"{m.get('adapt/total_undone_steps', 0):.0f} steps taken back; target test "
             f"episodes {fmt(tested[0], '.1f')} → {fmt(tested[1], '.1f')} %"
@@ -165,7 +165,9 @@ def demo_adapts(client: MlflowClient, scope: Scope) -> Claim:
         "Sec. 4.3 / Table 3",
         "a demonstration-initialised policy adapts to the target domain and converges (our "
         f"bar: the centre's target reward rises ≥ {ADAPT_GAIN_POINTS:.0f} points and reaches "
-        "the convergence level; the centre's episodes also decide when it has converged, "
+        "the convergence level; the gain ± its standard error over the centre's fixed "
+        "episodes, paired episode by episode; the centre's episodes also decide when it has "
+        "converged, "
         "so the target test episodes of Table 4, which decide nothing, are the unselected "
         "check)",
         _verdict(ok, unmeasured),
@@ -201,18 +203,19 @@ def demo_crashes_less(client: MlflowClient, scope: Scope) -> Claim:
     )
 
 
-def paired_gain_text(metrics: dict) -> str:
-    """The adapted policy's gain over BC on the same target test episodes, as text (runs made
-    before the paired gain was logged: the mean difference alone)."""
-    before = metrics.get("adapt/initial_target_reward_pct")
-    after = metrics.get("adapt/final_target_reward_pct")
-    gain = metrics.get("adapt/target_reward_gain_pct")
+def paired_gain_text(metrics: dict, on: str = "target") -> str:
+    """The adapted policy's gain over its start on the same episodes (`on`: the target test
+    episodes, or the centre's fixed ones), as text (runs made before the paired gain was
+    logged: the mean difference alone)."""
+    before = metrics.get(f"adapt/initial_{on}_reward_pct")
+    after = metrics.get(f"adapt/final_{on}_reward_pct")
+    gain = metrics.get(f"adapt/{on}_reward_gain_pct")
     if gain is None:
         return f"{after - before:+.1f} points"
     return (
-        f"{gain:+.1f} ± {metrics.get('adapt/target_reward_gain_se_pct', float('nan')):.1f} "
-        f"points, {metrics.get('adapt/target_episodes_better', 0):.0f} episodes better / "
-        f"{metrics.get('adapt/target_episodes_worse', 0):.0f} worse"
+        f"{gain:+.1f} ± {metrics.get(f'adapt/{on}_reward_gain_se_pct', float('nan')):.1f} "
+        f"points, {metrics.get(f'adapt/{on}_episodes_better', 0):.0f} episodes better / "
+        f"{metrics.get(f'adapt/{on}_episodes_worse', 0):.0f} worse"
     )
 
 

@@ -107,16 +107,17 @@ def policy_report(
     return metrics, np.array([episode.reward_pct for episode in driven.episodes])
 
 
-def paired_gain(before: np.ndarray, after: np.ndarray) -> dict[str, float]:
-    """The adapted policy's reward % minus the BC policy's on the same test episodes: mean,
-    its standard error (episode to episode), and how many episodes each drove better."""
-    gain = after - before
+def paired_gain(before: np.ndarray, after: np.ndarray, on: str) -> dict[str, float]:
+    """The adapted policy's reward % minus the starting one's on the same episodes (`on`: the
+    target test episodes, or the centre's fixed ones): mean, its standard error (episode to
+    episode), and how many episodes each drove better."""
+    gain = np.asarray(after, dtype=float) - np.asarray(before, dtype=float)
     se = float(np.std(gain, ddof=1) / np.sqrt(gain.size)) if gain.size > 1 else float("nan")
     return {
-        "target_reward_gain_pct": float(gain.mean()),
-        "target_reward_gain_se_pct": se,
-        "target_episodes_better": int(np.count_nonzero(gain > 0)),
-        "target_episodes_worse": int(np.count_nonzero(gain < 0)),
+        f"{on}_reward_gain_pct": float(gain.mean()),
+        f"{on}_reward_gain_se_pct": se,
+        f"{on}_episodes_better": int(np.count_nonzero(gain > 0)),
+        f"{on}_episodes_worse": int(np.count_nonzero(gain < 0)),
     }
 
 
@@ -240,7 +241,10 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         log_policy(policy, registered_policy_name(cfg), version_tags(cfg))
         metrics = _final_metrics(lifetime, state.wall_time_s, plan, before, after, parameterisation)
         metrics.update(
-            {f"adapt/{k}": v for k, v in paired_gain(before_rewards, after_rewards).items()}
+            {
+                f"adapt/{k}": v
+                for k, v in paired_gain(before_rewards, after_rewards, "target").items()
+            }
         )
         log_metrics(metrics)
     log.info(
@@ -359,6 +363,10 @@ def _final_metrics(
         metrics["adapt/final_averaged_reward_pct"] = averaged_reward(
             lifetime.episode_rewards, plan.convergence.window
         )
+    start, kept = lifetime.start_centre_episode_rewards, lifetime.kept_centre_episode_rewards
+    if start and kept:
+        # Absent for a run resumed from a checkpoint that did not keep them.
+        metrics.update({f"adapt/{k}": v for k, v in paired_gain(start, kept, "centre").items()})
     if at is not None:
         metrics.update({f"adapt/until_convergence_{k}": v for k, v in at.items()})
     metrics.update({f"adapt/initial_{k}": v for k, v in before.items()})

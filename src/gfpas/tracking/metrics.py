@@ -172,6 +172,14 @@ METRICS: dict[str, str] = {
     "adapt/target_episodes_better": "Target test episodes the adapted policy drove for more "
     "reward than the starting policy.",
     "adapt/target_episodes_worse": "Target test episodes it drove for less.",
+    "adapt/centre_reward_gain_pct": "Mean over the centre's fixed episodes of the final "
+    "(kept) centre's reward % minus the starting policy's on the same episode (= final minus "
+    "initial centre reward %).",
+    "adapt/centre_reward_gain_se_pct": "Standard error of that mean (episode to episode): "
+    "the noise the convergence test and the four-case gain sit in.",
+    "adapt/centre_episodes_better": "Fixed centre episodes the final centre drove for more "
+    "reward than the starting policy.",
+    "adapt/centre_episodes_worse": "Fixed centre episodes it drove for less.",
 }
 # task=adapt, once at the end, if it converged: the lifetime totals at convergence (Table 3).
 for _key, _what in (
