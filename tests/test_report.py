@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -104,6 +105,16 @@ def test_the_smoke_pipeline_reports_every_table_and_plot(tmp_path):
         assert f"model=searched_{net}_es (exported by search run `" in row, row
     table3 = report.split("### Table 3")[1].split("###")[0]
     assert "large = model=searched_large_es (exported by search run `" in table3
+    # Each case's centre gain, end minus start on its fixed episodes (smoke drives one, so it
+    # has no standard error).
+    lines3 = table3.splitlines()
+    gain_column = (
+        next(line for line in lines3 if line.startswith("| case |"))
+        .split("|")
+        .index(" centre gain (± s.e.) ")
+    )
+    gains = [line.split("|")[gain_column] for line in lines3 if line.startswith("| (")]
+    assert len(gains) == 4 and all(re.fullmatch(r" [+-]\d+\.\d ", g) for g in gains), gains
     # Table 4 gives the distance driven beside the closed-loop reward, before and after
     # adaptation, for each of large's three reward settings.
     table4 = report.split("### Table 4")[1].split("###")[0].splitlines()
@@ -425,6 +436,7 @@ def test_a_claim_of_both_models_is_not_supported_by_one(store):
 
 def test_the_adaptation_claim_gives_the_centres_gain_with_its_standard_error(store):
     from gfpas.report.claims import demo_adapts
+    from gfpas.report.tables import table3
     from gfpas.tracking import tags
 
     experiment = store.create_experiment("four_case")
@@ -453,6 +465,10 @@ def test_the_adaptation_claim_gives_the_centres_gain_with_its_standard_error(sto
         "/ 2 worse), converged after 5 iterations" in claim.evidence
     )
     assert "large: centre target reward 80.0 → 92.0 % (+12.0 points), converged" in claim.evidence
+    # Table 3 gives the same gain per case.
+    table = table3(store, Scope("smoke"), {})
+    column = table.columns.index("centre gain (± s.e.)")
+    assert [row[column] for row in table.rows] == ["+12.0 ± 4.5", "+12.0"]
 
 
 def test_tables_4_5_claims_need_large_in_every_reward_setting(store):

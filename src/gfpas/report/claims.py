@@ -19,6 +19,7 @@ from gfpas.report.tables import (
     bc_runs,
     crashes_per_episode,
     four_case_runs,
+    gain_with_error,
 )
 
 # The bars this project set itself (issue "The study learns"), not the paper's figures.
@@ -205,16 +206,13 @@ def demo_crashes_less(client: MlflowClient, scope: Scope) -> Claim:
 
 def paired_gain_text(metrics: dict, on: str = "target") -> str:
     """The adapted policy's gain over its start on the same episodes (`on`: the target test
-    episodes, or the centre's fixed ones), as text (runs made before the paired gain was
-    logged: the mean difference alone)."""
-    before = metrics.get(f"adapt/initial_{on}_reward_pct")
-    after = metrics.get(f"adapt/final_{on}_reward_pct")
-    gain = metrics.get(f"adapt/{on}_reward_gain_pct")
-    if gain is None:
-        return f"{after - before:+.1f} points"
+    episodes, or the centre's fixed ones), as text: ± its error and the episodes driven
+    better / worse where the run logged them."""
+    text = f"{gain_with_error(metrics, on)} points"
+    if f"adapt/{on}_episodes_better" not in metrics:
+        return text
     return (
-        f"{gain:+.1f} ± {metrics.get(f'adapt/{on}_reward_gain_se_pct', float('nan')):.1f} "
-        f"points, {metrics.get(f'adapt/{on}_episodes_better', 0):.0f} episodes better / "
+        f"{text}, {metrics[f'adapt/{on}_episodes_better']:.0f} episodes better / "
         f"{metrics.get(f'adapt/{on}_episodes_worse', 0):.0f} worse"
     )
 

@@ -335,6 +335,7 @@ def table3(client: MlflowClient, scope: Scope, paper: dict) -> Table:
             "crashes / episode",
             "lane violations",
             "centre reward % start → end",
+            "centre gain (± s.e.)",
             "steps taken back",
             "paper wall-clock h",
             "paper crashes",
@@ -346,7 +347,9 @@ def table3(client: MlflowClient, scope: Scope, paper: dict) -> Table:
             "episodes at every iteration) reached the convergence level; counts are until "
             "then, or the whole run's totals prefixed by ≥ when it did not converge within its "
             "budget. Every episode counts, the centre's and every perturbed policy's. "
-            "Crashes / episode is over the whole run. The end reward is the kept centre's: "
+            "Crashes / episode is over the whole run. Centre gain: end minus start on the "
+            "same fixed episodes, ± the standard error of the episode-by-episode differences "
+            "(runs before 2026-12-25: the difference alone). The end reward is the kept centre's: "
             "a step after which the centre drove worse was taken back (task.safeguard, "
             "by default against the centre kept before it, both on the same fresh episodes; "
             "steps taken back: how often). Paper: GTA V, hours of play."
@@ -376,6 +379,7 @@ def table3(client: MlflowClient, scope: Scope, paper: dict) -> Table:
                 prefix + fmt(m.get(f"{key}lane_violations"), ",.0f"),
                 f"{fmt(m.get('adapt/initial_centre_reward_pct'), '.1f')} → "
                 f"{fmt(m.get('adapt/final_centre_reward_pct'), '.1f')}",
+                gain_with_error(m, "centre"),
                 fmt(m.get("adapt/total_undone_steps"), ".0f"),
                 fmt(p.get("wall_clock_h"), ","),
                 fmt(p.get("crashes"), ","),
@@ -389,6 +393,20 @@ def table3(client: MlflowClient, scope: Scope, paper: dict) -> Table:
             settings_note([(f"({n})", runs[case]) for n, case in enumerate(cases, 1)])
         )
     return table
+
+
+def gain_with_error(metrics: dict, on: str) -> str:
+    """An adaptation's reward gain over its start on the same episodes (`on`: "target", its
+    test episodes, or "centre", its fixed ones), ± the standard error of the paired
+    differences ("+12.5 ± 6.4"); a run from before the paired gain was logged, or of one
+    episode: the difference of the means alone."""
+    gain = metrics.get(f"adapt/{on}_reward_gain_pct")
+    if gain is None:
+        before = metrics.get(f"adapt/initial_{on}_reward_pct")
+        after = metrics.get(f"adapt/final_{on}_reward_pct")
+        return "–" if before is None or after is None else f"{after - before:+.1f}"
+    se = metrics.get(f"adapt/{on}_reward_gain_se_pct", float("nan"))
+    return f"{gain:+.1f} ± {se:.1f}" if math.isfinite(se) else f"{gain:+.1f}"
 
 
 def _iterations(metrics: dict, converged: bool) -> float | None:
