@@ -305,7 +305,47 @@ def test_without_the_safeguard_every_step_is_kept(tmp_path):
     )
     state, life = adapt(optimizer, 5, rollouts, plan, 0, Checkpointer(tmp_path))
     assert life.kept_rewards == pytest.approx([50, 40, 60, 55]) and life.undone_steps == 0
+    assert life.kept_centre_episode_rewards == pytest.approx([55, 55])  # the last one driven
     assert np.array_equal(state.theta, rollouts.centre_weights[3]) and state.step_scale == 1.0
+
+
+class EpisodeScriptBackend(ScriptedBackend):
+    """ScriptedBackend whose centre drives score the script's rewards episode by episode
+    (one list per drive, one reward per fixed episode)."""
+
+    def evaluate_chunks(self, center, population, jobs):
+        if population is not None:
+            return super().evaluate_chunks(center, population, jobs)
+        rewards = self.centre_rewards[min(self.centre_calls, len(self.centre_rewards) - 1)]
+        self.centre_calls += 1
+        assert len(rewards) == len(jobs)  # one member per fixed episode
+        return [[episode(reward)] for reward in rewards]
+
+
+def test_the_centres_gain_pairs_the_start_and_the_kept_centre_episode_by_episode(tmp_path):
+    from gfpas.tasks.adapt import paired_gain
+
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+    # Start 40 and 60; the first step drives 90 and 70 (kept), the second 80 and 10 (taken
+    # back: 45 is below the kept 80).
+    rollouts = EpisodeScriptBackend([[40, 60], [90, 70], [80, 10]])
+    _, life = adapt(optimizer, 5, rollouts, guarded_plan(2), 0, Checkpointer(tmp_path))
+    assert life.kept_rewards == pytest.approx([50, 80, 80])
+    assert life.start_centre_episode_rewards == [40, 60]
+    assert life.kept_centre_episode_rewards == [90, 70]
+    gain = paired_gain(
+        life.start_centre_episode_rewards, life.kept_centre_episode_rewards, "centre"
+    )
+    assert gain == {
+        "centre_reward_gain_pct": pytest.approx(30.0),  # = 80 − 50, the means' difference
+        "centre_reward_gain_se_pct": pytest.approx(np.std([50, 10], ddof=1) / np.sqrt(2)),
+        "centre_episodes_better": 2,
+        "centre_episodes_worse": 0,
+    }
+    # A checkpoint written before the per-episode rewards were kept resumes without them.
+    old = life.to_json()
+    del old["start_centre_episode_rewards"], old["kept_centre_episode_rewards"]
+    assert Lifetime.from_json(old).kept_centre_episode_rewards == []
 
 
 def test_a_guarded_run_killed_and_resumed_ends_where_an_uninterrupted_one_does(tmp_path):
@@ -327,7 +367,7 @@ def test_a_guarded_run_killed_and_resumed_ends_where_an_uninterrupted_one_does(t
     assert checkpointer.load().step_scale == 0.5
     resumed, life = adapt(optimizer, 5, ScriptedBackend([60, 55]), guarded_plan(3), 0, checkpointer)
     assert np.array_equal(resumed.theta, whole.theta) and resumed.step_scale == 0.25
-    assert life.kept_rewards == whole_life.kept_rewards
+    assert life.to_json() == whole_life.to_json()  # the kept centre's episodes too
     assert life.undone_steps == whole_life.undone_steps == 2
 
 

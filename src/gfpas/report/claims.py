@@ -166,11 +166,10 @@ def demo_adapts(client: MlflowClient, scope: Scope) -> Claim:
         "Sec. 4.3 / Table 3",
         "a demonstration-initialised policy adapts to the target domain and converges (our "
         f"bar: the centre's target reward rises ≥ {ADAPT_GAIN_POINTS:.0f} points and reaches "
-        "the convergence level; the gain ± its standard error over the centre's fixed "
-        "episodes, paired episode by episode; the centre's episodes also decide when it has "
-        "converged, "
-        "so the target test episodes of Table 4, which decide nothing, are the unselected "
-        "check)",
+        "the convergence level (shown: the gain ± its standard error over the centre's fixed "
+        "episodes, paired episode by episode); the centre's episodes also decide when it has "
+        "converged, so the target test episodes of Table 4, which decide nothing, are the "
+        "unselected check)",
         _verdict(ok, unmeasured),
         "; ".join(parts + _unmeasured_part(unmeasured))
         or "no four-case runs with demonstrations in this store.",
@@ -208,7 +207,8 @@ def paired_gain_text(metrics: dict, on: str = "target") -> str:
     """The adapted policy's gain over its start on the same episodes (`on`: the target test
     episodes, or the centre's fixed ones), as text: ± its error and the episodes driven
     better / worse where the run logged them."""
-    text = f"{gain_with_error(metrics, on)} points"
+    gain = gain_with_error(metrics, on)
+    text = gain if gain == "–" else f"{gain} points"
     if f"adapt/{on}_episodes_better" not in metrics:
         return text
     return (

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 from omegaconf import DictConfig, OmegaConf
 
 from gfpas import trained
@@ -107,7 +108,7 @@ def policy_report(
     return metrics, np.array([episode.reward_pct for episode in driven.episodes])
 
 
-def paired_gain(before: np.ndarray, after: np.ndarray, on: str) -> dict[str, float]:
+def paired_gain(before: ArrayLike, after: ArrayLike, on: str) -> dict[str, float]:
     """The adapted policy's reward % minus the starting one's on the same episodes (`on`: the
     target test episodes, or the centre's fixed ones): mean, its standard error (episode to
     episode), and how many episodes each drove better."""

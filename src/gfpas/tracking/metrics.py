@@ -176,7 +176,7 @@ METRICS: dict[str, str] = {
     "(kept) centre's reward % minus the starting policy's on the same episode (= final minus "
     "initial centre reward %).",
     "adapt/centre_reward_gain_se_pct": "Standard error of that mean (episode to episode): "
-    "the noise the convergence test and the four-case gain sit in.",
+    "the noise the four-case study's gain bar sits in.",
     "adapt/centre_episodes_better": "Fixed centre episodes the final centre drove for more "
     "reward than the starting policy.",
     "adapt/centre_episodes_worse": "Fixed centre episodes it drove for less.",
