@@ -80,12 +80,16 @@ def test_the_smoke_pipeline_reports_every_table_and_plot(tmp_path):
     search = report.split("### Architecture search vs random search")[1].split("###")[0]
     for strategy in ("es", "random", "evolution"):
         assert f"| paper | 252241 | {strategy} | 2 |" in search, search
-    # Every claim of the paper is checked against a run of this store (none left unmeasured),
-    # and Table 2 carries the closed-loop driving of each BC policy in both domains.
+    # Every claim of the paper is checked against a run of this store but Fig. 3b's, which
+    # says why not: smoke's ablation runs are far too short for the noise to steer the
+    # controller. Table 2 carries the closed-loop driving of each BC policy in both domains.
     claims = [line for line in report.splitlines() if line.startswith("- **")]
-    assert len(claims) == 8 and all("*supported*" in c or "*not supported*" in c for c in claims), (
-        claims
-    )
+    assert len(claims) == 8, claims
+    for claim in claims:
+        if claim.startswith("- **Fig. 3b"):
+            assert "*not measured*" in claim and "controller iteration" in claim, claim
+        else:
+            assert "*supported*" in claim or "*not supported*" in claim, claim
     table2 = report.split("### Table 2")[1].split("###")[0]
     for model in ("bojarski", "small", "large"):
         row = next(line for line in table2.splitlines() if line.startswith(f"| {model} |"))
