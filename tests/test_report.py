@@ -469,10 +469,12 @@ def test_the_adaptation_claim_gives_the_centres_gain_with_its_standard_error(sto
         "/ 2 worse), converged after 5 iterations" in claim.evidence
     )
     assert "large: centre target reward 80.0 → 92.0 % (+12.0 points), converged" in claim.evidence
-    # Table 3 gives the same gain per case.
+    # Table 3 gives the same gain per case, under the paper's case numbers (the random cases
+    # are not in this store).
     table = table3(store, Scope("smoke"), {})
     column = table.columns.index("centre gain (± s.e.)")
     assert [row[column] for row in table.rows] == ["+12.0 ± 4.5", "+12.0"]
+    assert [row[0] for row in table.rows] == ["(2) bojarski, w. demo", "(4) large, w. demo"]
 
 
 def test_tables_4_5_claims_need_large_in_every_reward_setting(store):

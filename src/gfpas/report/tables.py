@@ -356,8 +356,12 @@ def table3(client: MlflowClient, scope: Scope, paper: dict) -> Table:
             "steps taken back: how often). Paper: GTA V, hours of play."
         ],
     )
-    cases = [c for c in FOUR_CASES if c in runs] + sorted(set(runs) - set(FOUR_CASES))
-    for number, (model, init) in enumerate(cases, 1):
+    others = sorted(set(runs) - set(FOUR_CASES))
+    cases = [c for c in FOUR_CASES if c in runs] + others
+    # The paper's case numbers, also where a store holds only some of the cases.
+    numbers = {case: n for n, case in enumerate([*FOUR_CASES, *others], 1)}
+    for model, init in cases:
+        number = numbers[(model, init)]
         run = runs[(model, init)]
         m = run.data.metrics
         converged = m.get("adapt/converged") == 1.0
@@ -390,9 +394,7 @@ def table3(client: MlflowClient, scope: Scope, paper: dict) -> Table:
         )
     if runs:
         table.notes.append(networks_note(list(runs.values())))
-        table.notes.append(
-            settings_note([(f"({n})", runs[case]) for n, case in enumerate(cases, 1)])
-        )
+        table.notes.append(settings_note([(f"({numbers[case]})", runs[case]) for case in cases]))
     return table
 
 
