@@ -731,14 +731,16 @@ def test_adaptation_trains_its_demonstrations_first_and_logs_every_table(make_cf
     assert metrics["adapt/initial_centre_reward_pct"] == life["centre_rewards"][0]
     assert metrics["adapt/final_centre_reward_pct"] == life["kept_rewards"][-1]
     assert metrics["adapt/last_driven_centre_reward_pct"] == life["centre_rewards"][-1]
-    # The centre's gain, paired over its fixed episodes, is the difference of its two means.
-    gain = np.subtract(life["kept_centre_episode_rewards"], life["start_centre_episode_rewards"])
+    # The centre's gain, paired over its fixed episodes, is the difference of its two means;
+    # smoke drives one centre episode, which has no standard error (the paired spread is
+    # tested on several episodes above).
     assert metrics["adapt/centre_reward_gain_pct"] == pytest.approx(
         metrics["adapt/final_centre_reward_pct"] - metrics["adapt/initial_centre_reward_pct"]
     )
-    assert metrics["adapt/centre_reward_gain_se_pct"] == pytest.approx(
-        np.std(gain, ddof=1) / np.sqrt(gain.size), nan_ok=True
+    assert (
+        len(life["start_centre_episode_rewards"]) == len(life["kept_centre_episode_rewards"]) == 1
     )
+    assert np.isnan(metrics["adapt/centre_reward_gain_se_pct"])
     # The adapted policy is a checkpoint that loads like a BC one (task=evaluate drives it).
     adapted = BehaviouralCloning.load_from_checkpoint(result["policy"], weights_only=True)
     assert sum(p.numel() for p in adapted.parameters()) == metrics["adapt/params"]

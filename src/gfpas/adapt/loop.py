@@ -196,7 +196,7 @@ class _AdaptHooks(es_loop.Hooks):
         self.total = plan.iterations
         self.centre = centre_jobs(seed, plan.reward_on, plan.centre_episodes)
         self.lifetime = Lifetime()
-        self.centre_reward = float("nan")
+        # The reward % of each fixed episode of the centre driven last.
         self.centre_episode_rewards: list[float] = []
         self.paired_margin = float("nan")
         self.kept: dict[str, np.ndarray] = {}
@@ -213,6 +213,12 @@ class _AdaptHooks(es_loop.Hooks):
             **{_KEPT + name: array for name, array in self.kept.items()},
         }
 
+    @property
+    def centre_reward(self) -> float:
+        """The mean reward % of the centre driven last (NaN before the first drive)."""
+        rewards = self.centre_episode_rewards
+        return float(np.mean(rewards)) if rewards else float("nan")
+
     def _drive(self, theta: np.ndarray, jobs: list[EpisodeJob]) -> list[float]:
         """`theta` drives `jobs`, counted in the lifetime as the centre's; each one's reward %.
         One member per episode, so they drive in lockstep and split across workers."""
@@ -223,7 +229,6 @@ class _AdaptHooks(es_loop.Hooks):
 
     def before_step(self, state: ESState) -> tuple[ESState, bool]:
         self.centre_episode_rewards = self._drive(state.theta, self.centre)
-        self.centre_reward = float(np.mean(self.centre_episode_rewards))
         lifetime = self.lifetime
         if not lifetime.centre_rewards:  # the starting policy (not a resumed run's first drive)
             lifetime.start_centre_episode_rewards = list(self.centre_episode_rewards)
