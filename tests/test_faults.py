@@ -49,7 +49,7 @@ from gfpas.search.children import ChildRecord, ChildTrainer, ChildTrainingConfig
 from gfpas.tasks import es_bench, run_task
 from gfpas.tasks.adapt import initial_policy
 from gfpas.tasks.evaluate import load_evaluated_policy
-from gfpas.tracking.run import RUN_FILE
+from gfpas.tracking.run import RUN_FILE, RUN_LOCK
 
 # Dropout in the network: its masks, like the shuffling, must come out the same on resume.
 BC = ["task=bc", "model=tiny", "model.fc.0.dropout_keep=0.5", "preset=smoke",
@@ -300,6 +300,39 @@ def test_a_signalled_run_ends_killed(tmp_path, store, sig):
     assert store.get_run(run_id).info.status == "KILLED", process.stderr.read()
     if sig == signal.SIGTERM:
         assert process.returncode == 128 + signal.SIGTERM
+
+
+# SIGINT's case (a Ctrl-C) runs in `make test-slow`: the two take 45 s of `make test`.
+@pytest.mark.parametrize(
+    "sig", [signal.SIGTERM, pytest.param(signal.SIGINT, marks=pytest.mark.slow)]
+)
+def test_a_signalled_pipeline_stops_its_stage_and_waits_for_it(tmp_path, store, sig):
+    pipeline = subprocess.Popen(
+        [sys.executable, "-m", "gfpas.pipeline", "--preset", "smoke"],
+        cwd=tmp_path,
+        env=cli_env(tmp_path),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        # The first stage, the collection, holds its dataset directory while it runs.
+        run_id = started_run(tmp_path, f"data/demos/*/{RUN_FILE}", pipeline)
+        (lock,) = tmp_path.glob(f"data/demos/*/{RUN_LOCK}")
+        stage_pid = int(lock.read_text())
+        assert stage_pid != pipeline.pid
+        pipeline.send_signal(sig)
+        out, err = pipeline.communicate(timeout=60)
+    finally:
+        pipeline.kill()
+    assert pipeline.returncode != 0
+    assert store.get_run(run_id).info.status == "KILLED", err
+    with pytest.raises(ProcessLookupError):
+        os.kill(stage_pid, 0)  # the stage ended, and the pipeline reaped it
+    name = signal.Signals(sig).name
+    assert f"stage 1 (demonstrations (source train/val, target test)) stopped by {name}" in out
+    timings = (tmp_path / "docs" / "report" / "smoke" / "timings.md").read_text()
+    assert f"stopped by {name} (exit code" in timings
 
 
 def test_a_second_run_of_a_live_config_is_refused_at_once(tmp_path, store):

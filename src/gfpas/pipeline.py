@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import platform
+import signal
 import subprocess
 import sys
 import time
@@ -94,6 +95,40 @@ def stages(networks: str = "searched", search_seeds: int = 1) -> list[tuple[str,
 # Stages whose finished runs stand for a rerun with the same config; the report does not.
 NOT_REUSED = {"report"}
 
+# What the pipeline passes on to the stage it runs rather than acting on itself.
+FORWARDED_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+
+def run_stage(command: list[str]) -> tuple[int, str | None]:
+    """Run one stage's command to its end; its exit code, and the name of the signal passed on
+    to it (None if none was).
+
+    A SIGTERM or SIGINT to the pipeline is passed on to the stage, and the pipeline waits for
+    it: the stage marks its run KILLED and keeps its checkpoints, so the next
+    `make reproduce-tables` resumes it (a stage left running by a killed pipeline would hold
+    its state directory; one killed outright, as `subprocess.run` does on Ctrl-C, would leave
+    its run RUNNING). The stage runs in a process group of its own, so a Ctrl-C in the
+    terminal reaches it once, through the pipeline, not twice.
+    """
+    forwarded: list[str] = []
+    process: subprocess.Popen | None = None
+
+    def forward(signum: int, frame: object) -> None:
+        forwarded.append(signal.Signals(signum).name)
+        if process is not None:
+            process.send_signal(signum)
+
+    # The handlers first: a signal in between would end the pipeline with its stage running.
+    previous = {sig: signal.signal(sig, forward) for sig in FORWARDED_SIGNALS}
+    try:
+        process = subprocess.Popen(command, process_group=0)
+        if forwarded:
+            process.send_signal(signal.Signals[forwarded[0]])
+        return process.wait(), (forwarded[0] if forwarded else None)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
 
 def write_timings(
     path: Path, preset: str, rows: list[tuple[str, str, float, str]], total: int
@@ -167,17 +202,19 @@ def main(argv: list[str] | None = None) -> int:
         ]
         print(f"[{number}/{len(study)}] {what}: {' '.join(command[2:])}", flush=True)
         t0 = time.perf_counter()
-        result = subprocess.run(command)
-        outcome = "done" if result.returncode == 0 else f"failed (exit code {result.returncode})"
+        returncode, stopped_by = run_stage(command)
+        ended = f"stopped by {stopped_by}" if stopped_by else "failed"
+        outcome = "done" if returncode == 0 else f"{ended} (exit code {returncode})"
         rows.append((what, " ".join(command[2:]), time.perf_counter() - t0, outcome))
         write_timings(timings, args.preset, rows, len(study))
-        if result.returncode != 0:
+        # A stage signalled as it finished may exit 0: the pipeline stops there all the same.
+        if returncode != 0 or stopped_by:
             print(
-                f"stage {number} ({what}) failed with exit code {result.returncode}; "
+                f"stage {number} ({what}) {ended} with exit code {returncode}; "
                 "rerun the same command to resume it",
                 flush=True,
             )
-            return result.returncode
+            return returncode or 1
         print(f"[{number}/{len(study)}] done in {time.perf_counter() - t0:.0f} s", flush=True)
     print(
         f"reproduce-tables ({args.preset}) done in {(time.perf_counter() - started) / 60:.1f} min",
