@@ -731,13 +731,9 @@ def test_drawing_ahead_changes_nothing_the_search_decides(make_cfg, tmp_path, st
     ahead = Prefetching(space, reward_cfg, 3)
     parallel = make_cfg(*overrides, "evaluation.backend=process")
     assert run_strategy(parallel, ahead, tmp_path / "ahead").to_json() == plain.to_json()
-    # Every new child was prefetched, several at a time (evolution: only those of its random
-    # first population, 20 draws, most of them penalised in this space).
-    if strategy != "evolution":
-        assert ahead.not_prefetched == 0 and max(map(len, ahead.prefetched)) > 1
-    else:
-        assert sum(map(len, ahead.prefetched)) > 0
-        assert 0 < ahead.not_prefetched < len(plain.trainings)
+    # Every new child was prefetched, so none trains in the search's own process; several at
+    # a time (evolution: those of its random first population; each mutation alone).
+    assert ahead.not_prefetched == 0 and max(map(len, ahead.prefetched)) > 1
 
 
 # Killed at evaluation 20 (within the 30-child budget: most children trained, few penalised),

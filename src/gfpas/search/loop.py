@@ -571,8 +571,10 @@ def _prefetch_ahead(
 ) -> int:
     """Draw the next `count` proposals (on a copy of the generator: the loop draws them again,
     the same) as the loop will reach them within its budget and draw cap, and prefetch the new
-    children among them. Returns how many were drawn (0 for `count` < 2: nothing to gain)."""
-    if count < 2:
+    children among them. Returns how many were drawn. One alone is prefetched too: with a
+    backend it then trains on a worker, not in this process (the driver of a cluster, which
+    need not have a worker's resources); with none the prefetch does nothing."""
+    if count < 1:
         return 0
     copy = np.random.Generator(np.random.PCG64())
     copy.bit_generator.state = rng.bit_generator.state
@@ -666,7 +668,8 @@ def evolution_search(
     """Aging evolution, one child per step; `budget.max_iterations` caps the steps (penalised
     children and children found again included), as it caps random search's draws. The first
     population's random draws depend on no result: up to `lookahead` of them are drawn ahead
-    and prefetched, as random search's are; each mutation waits for the children before it."""
+    and prefetched, as random search's are; each mutation waits for the children before it,
+    and is prefetched alone (so it too trains on the evaluator's workers)."""
 
     def propose(
         rng: np.random.Generator, population: list[dict]
@@ -681,7 +684,7 @@ def evolution_search(
         "evolution",
         propose,
         cfg.population,
-        lambda population: min(lookahead, cfg.population - len(population)),
+        lambda population: max(1, min(lookahead, cfg.population - len(population))),
         evaluator,
         budget,
         seed,
