@@ -302,11 +302,14 @@ def test_a_signalled_run_ends_killed(tmp_path, store, sig):
         assert process.returncode == 128 + signal.SIGTERM
 
 
-# SIGINT's case (a Ctrl-C) runs in `make test-slow`: the two take 45 s of `make test`.
+# SIGTERM to the pipeline alone (a scheduler, `kill`); SIGINT to its whole process group, as a
+# terminal's Ctrl-C sends it, so the stage gets it twice: directly and passed on. The second
+# runs in `make test-slow` (the two take 45 s of `make test`).
 @pytest.mark.parametrize(
-    "sig", [signal.SIGTERM, pytest.param(signal.SIGINT, marks=pytest.mark.slow)]
+    ("sig", "to_group"),
+    [(signal.SIGTERM, False), pytest.param(signal.SIGINT, True, marks=pytest.mark.slow)],
 )
-def test_a_signalled_pipeline_stops_its_stage_and_waits_for_it(tmp_path, store, sig):
+def test_a_signalled_pipeline_stops_its_stage_and_waits_for_it(tmp_path, store, sig, to_group):
     pipeline = subprocess.Popen(
         [sys.executable, "-m", "gfpas.pipeline", "--preset", "smoke"],
         cwd=tmp_path,
@@ -314,25 +317,32 @@ def test_a_signalled_pipeline_stops_its_stage_and_waits_for_it(tmp_path, store, 
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        start_new_session=True,
     )
+    stage_pid = None
     try:
         # The first stage, the collection, holds its dataset directory while it runs.
         run_id = started_run(tmp_path, f"data/demos/*/{RUN_FILE}", pipeline)
         (lock,) = tmp_path.glob(f"data/demos/*/{RUN_LOCK}")
         stage_pid = int(lock.read_text())
         assert stage_pid != pipeline.pid
-        pipeline.send_signal(sig)
+        if to_group:
+            os.killpg(pipeline.pid, sig)
+        else:
+            pipeline.send_signal(sig)
         out, err = pipeline.communicate(timeout=60)
     finally:
         pipeline.kill()
-    assert pipeline.returncode != 0
+        if stage_pid is not None and pipeline.returncode is None:
+            os.kill(stage_pid, signal.SIGKILL)
+    assert pipeline.returncode == 128 + sig, err
     assert store.get_run(run_id).info.status == "KILLED", err
     with pytest.raises(ProcessLookupError):
         os.kill(stage_pid, 0)  # the stage ended, and the pipeline reaped it
     name = signal.Signals(sig).name
     assert f"stage 1 (demonstrations (source train/val, target test)) stopped by {name}" in out
     timings = (tmp_path / "docs" / "report" / "smoke" / "timings.md").read_text()
-    assert f"stopped by {name} (exit code" in timings
+    assert f"stopped by {name} (exit code {128 + sig})" in timings
 
 
 def test_a_second_run_of_a_live_config_is_refused_at_once(tmp_path, store):

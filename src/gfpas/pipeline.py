@@ -100,15 +100,16 @@ FORWARDED_SIGNALS = (signal.SIGTERM, signal.SIGINT)
 
 
 def run_stage(command: list[str]) -> tuple[int, str | None]:
-    """Run one stage's command to its end; its exit code, and the name of the signal passed on
-    to it (None if none was).
+    """Run one stage's command to its end; its exit code (128 + N for a stage ended by signal
+    N), and the name of the signal passed on to it (None if none was).
 
     A SIGTERM or SIGINT to the pipeline is passed on to the stage, and the pipeline waits for
     it: the stage marks its run KILLED and keeps its checkpoints, so the next
     `make reproduce-tables` resumes it (a stage left running by a killed pipeline would hold
     its state directory; one killed outright, as `subprocess.run` does on Ctrl-C, would leave
-    its run RUNNING). The stage runs in a process group of its own, so a Ctrl-C in the
-    terminal reaches it once, through the pipeline, not twice.
+    its run RUNNING). The stage stays in the pipeline's process group, so a terminal's Ctrl-C
+    reaches it directly as well; a second delivery while it stops is ignored
+    (gfpas.termination).
     """
     forwarded: list[str] = []
     process: subprocess.Popen | None = None
@@ -121,13 +122,17 @@ def run_stage(command: list[str]) -> tuple[int, str | None]:
     # The handlers first: a signal in between would end the pipeline with its stage running.
     previous = {sig: signal.signal(sig, forward) for sig in FORWARDED_SIGNALS}
     try:
-        process = subprocess.Popen(command, process_group=0)
+        process = subprocess.Popen(command)
         if forwarded:
             process.send_signal(signal.Signals[forwarded[0]])
-        return process.wait(), (forwarded[0] if forwarded else None)
+        returncode = process.wait()
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+    # Read after the handlers are restored: a signal up to then is not lost.
+    return (128 - returncode if returncode < 0 else returncode), (
+        forwarded[0] if forwarded else None
+    )
 
 
 def write_timings(
@@ -204,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         returncode, stopped_by = run_stage(command)
         ended = f"stopped by {stopped_by}" if stopped_by else "failed"
-        outcome = "done" if returncode == 0 else f"{ended} (exit code {returncode})"
+        outcome = f"{ended} (exit code {returncode})" if returncode or stopped_by else "done"
         rows.append((what, " ".join(command[2:]), time.perf_counter() - t0, outcome))
         write_timings(timings, args.preset, rows, len(study))
         # A stage signalled as it finished may exit 0: the pipeline stops there all the same.

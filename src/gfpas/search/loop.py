@@ -466,13 +466,13 @@ def random_search(
     state_dir: Path,
     progress_every_s: float,
     observe: Observer = ignore_records,
-    lookahead: int = 1,
+    lookahead: int = 0,
     fit: Fit | None = None,
 ) -> Tally:
     """One child per step. `budget.max_iterations` caps the draws, so a space where most
-    children are penalised (never trained) still ends. `lookahead` > 1: the next that many
-    draws are made ahead and their new children prefetched (trained at once on the
-    evaluator's workers); the search decides as with 1."""
+    children are penalised (never trained) still ends. `lookahead` >= 1: the next that many
+    draws are made ahead and their new children prefetched (trained on the evaluator's
+    workers, at once); 0 (no workers): none. The search decides the same either way."""
 
     def propose(
         rng: np.random.Generator, population: list[dict]
@@ -571,9 +571,9 @@ def _prefetch_ahead(
 ) -> int:
     """Draw the next `count` proposals (on a copy of the generator: the loop draws them again,
     the same) as the loop will reach them within its budget and draw cap, and prefetch the new
-    children among them. Returns how many were drawn. One alone is prefetched too: with a
-    backend it then trains on a worker, not in this process (the driver of a cluster, which
-    need not have a worker's resources); with none the prefetch does nothing."""
+    children among them. Returns how many were drawn. One alone is prefetched too, so that it
+    trains on a worker, not in this process (the driver of a cluster, which need not have a
+    worker's resources)."""
     if count < 1:
         return 0
     copy = np.random.Generator(np.random.PCG64())
@@ -662,14 +662,14 @@ def evolution_search(
     state_dir: Path,
     progress_every_s: float,
     observe: Observer = ignore_records,
-    lookahead: int = 1,
+    lookahead: int = 0,
     fit: Fit | None = None,
 ) -> Tally:
     """Aging evolution, one child per step; `budget.max_iterations` caps the steps (penalised
     children and children found again included), as it caps random search's draws. The first
     population's random draws depend on no result: up to `lookahead` of them are drawn ahead
     and prefetched, as random search's are; each mutation waits for the children before it,
-    and is prefetched alone (so it too trains on the evaluator's workers)."""
+    and with `lookahead` >= 1 is prefetched alone (so it too trains on the workers)."""
 
     def propose(
         rng: np.random.Generator, population: list[dict]
@@ -684,7 +684,7 @@ def evolution_search(
         "evolution",
         propose,
         cfg.population,
-        lambda population: max(1, min(lookahead, cfg.population - len(population))),
+        lambda population: min(lookahead, max(1, cfg.population - len(population))),
         evaluator,
         budget,
         seed,

@@ -152,8 +152,8 @@ def run_strategy(
     per_iteration = 2 * cfg.optimizer.population + 1
     draws = Budget(task.child_trainings, task.max_iterations * per_iteration)
     # With workers, as many draws made ahead (and their children trained at once) as an ES
-    # iteration trains at most; serial: none, nothing would run at once.
-    lookahead = 1 if cfg.evaluation.backend.value == "serial" else per_iteration
+    # iteration trains at most; serial: none, every child trains in this process.
+    lookahead = 0 if cfg.evaluation.backend.value == "serial" else per_iteration
     if task.strategy is Strategy.random:
         return random_search(
             space,
