@@ -109,12 +109,40 @@ def test_presets_scale_the_task(make_cfg):
     assert smoke.task.dim < quick.task.dim
 
 
-def test_standard_is_quick_with_more_demonstrations_and_centre_episodes(make_cfg):
+def test_standard_is_quick_with_more_demonstrations_and_the_measured_adaptation(make_cfg):
     quick, standard = make_cfg("preset=quick").preset, make_cfg("preset=standard").preset
     changed = {key for key in quick if quick[key] != standard[key]}
-    assert changed == {"name", "collect_train_episodes", "adapt_centre_episodes"}
+    adaptation = {
+        "adapt_centre_episodes",
+        "adapt_iterations",
+        "adapt_last_layers",
+        "adapt_action_change_pct",
+        "adapt_population",
+        "adapt_step_size",
+    }
+    assert changed == {"name", "collect_train_episodes", *adaptation}
     assert standard.collect_train_episodes == 2 * quick.collect_train_episodes
     assert standard.adapt_centre_episodes > quick.adapt_centre_episodes
+
+
+@pytest.mark.parametrize("experiment", ["four_case", "adapt_settings"])
+def test_the_adaptation_studies_take_their_design_from_the_preset(make_cfg, experiment):
+    """At standard, four_case and adapt_settings are the output-layer design its report was
+    measured with (four_case_output_layer's values); at quick, task=adapt's own defaults."""
+    design = ("task.last_layers", "task.action_change_pct", "optimizer.population", "optimizer.a")
+
+    def values(*overrides: str) -> tuple:
+        cfg = make_cfg(*overrides)
+        return tuple(OmegaConf.select(cfg, key) for key in design)
+
+    standard = values(f"+experiment={experiment}", "preset=standard")
+    assert standard == values("+experiment=four_case_output_layer", "preset=standard")
+    assert values(f"+experiment={experiment}", "preset=quick") == values(
+        "task=adapt", "preset=quick"
+    )
+    assert standard != values("task=adapt", "preset=standard")
+    # A command-line override still beats the preset's design.
+    assert values(f"+experiment={experiment}", "preset=standard", "optimizer.population=2")[2] == 2
 
 
 def test_outputs_and_store_follow_the_root(make_cfg, tmp_path):

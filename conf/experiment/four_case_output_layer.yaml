@@ -3,8 +3,10 @@
 # adapted in the target domain) adapting only each policy's output layer, with 16 pairs a step
 # and the noise calibrated to move the starting policy's actions by 3.4 % of their range.
 # Why these values, and what they did at standard (seed 0, 20 and 30 iterations):
-# docs/adaptation.md, "The four-case study on the output layer".
-#   python -m gfpas +experiment=four_case_output_layer preset=standard preset.adapt_iterations=30 -m
+# docs/adaptation.md, "The four-case study on the output layer". They are standard's own
+# adaptation design (conf/preset/standard.yaml), so there `four_case` is this study; this
+# experiment brings the design to any other preset:
+#   python -m gfpas +experiment=four_case_output_layer preset=quick -m
 defaults:
   - four_case
   - _self_

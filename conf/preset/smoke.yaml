@@ -27,3 +27,9 @@ search_child_val_frames: 32
 adapt_iterations: 2
 adapt_episode_s: 2.0
 adapt_centre_episodes: 1
+# The adaptation studies adapt every layer at the optimizer's own scale, 4 pairs a step of
+# task=adapt's step size (conf/optimizer/laplace_layer.yaml).
+adapt_last_layers: null
+adapt_action_change_pct: null
+adapt_population: 4
+adapt_step_size: 0.04

@@ -1,9 +1,12 @@
-# quick with the two changes measured to help bojarski and small (docs/models.md,
+# quick with the changes measured to help at quick's scale (docs/models.md,
 # docs/adaptation.md): twice the demonstrations (BC ≥ 90 % crash-free in 5 of 8 trainings
-# there, 0 of 3 in standard's own run, against 1 of 8 at 80 episodes) and 20 centre episodes
-# per adaptation iteration (a 6-episode mean is ±15 reward points). Everything else is
-# quick's. Measured at seed 0 (docs/report/standard): both demonstration-initialised
-# adaptations crash a third as often as random ones or less.
+# there, 0 of 3 in standard's own run, against 1 of 8 at 80 episodes), 20 centre episodes per
+# adaptation iteration (a 6-episode mean is ±15 reward points), and the adaptation studies'
+# design measured at standard: the output layer alone, its noise calibrated to move the
+# starting policy's actions by 3.4 % of their range, 16 antithetic pairs a step at three times
+# the step size (docs/adaptation.md, "The four-case study on the output layer"), for 50
+# iterations (bojarski's case (2) converged at iteration 49 at seed 0 and 36 at seed 1; at 30
+# it had not: docs/adaptation.md, "The same bojarski given 50 iterations").
 defaults:
   - quick
   - _self_
@@ -11,3 +14,8 @@ defaults:
 name: standard
 collect_train_episodes: 160
 adapt_centre_episodes: 20
+adapt_iterations: 50
+adapt_last_layers: 1
+adapt_action_change_pct: 3.4
+adapt_population: 16
+adapt_step_size: 0.12

@@ -134,6 +134,13 @@ class PresetConfig:
     adapt_iterations: int = MISSING
     adapt_episode_s: float = MISSING
     adapt_centre_episodes: int = MISSING
+    # The adaptation studies' design (+experiment=four_case and adapt_settings read these):
+    # the layers adapted (null: all, N: the last N), the calibrated action change (null: the
+    # optimizer's own scale), the antithetic pairs a step and the step size.
+    adapt_last_layers: int | None = MISSING
+    adapt_action_change_pct: float | None = MISSING
+    adapt_population: int = MISSING
+    adapt_step_size: float = MISSING
 
     def __post_init__(self) -> None:
         for key in ("es_iterations", "es_dim", "collect_episode_s", "expert_eval_episodes"):
