@@ -1,6 +1,7 @@
 # quick with the changes measured to help at quick's scale (docs/models.md,
 # docs/adaptation.md): twice the demonstrations (BC ≥ 90 % crash-free in 5 of 8 trainings
-# there, 0 of 3 in standard's own run, against 1 of 8 at 80 episodes), 20 centre episodes per
+# at quick's other sizes, against 1 of 8 at 80 episodes; at standard, seed 0, 1 of the 3
+# models in the report's store, docs/models.md), 20 centre episodes per
 # adaptation iteration (a 6-episode mean is ±15 reward points), and the adaptation studies'
 # design measured at standard: the output layer alone, its noise calibrated to move the
 # starting policy's actions by 3.4 % of their range, 16 antithetic pairs a step at three times
