@@ -5,21 +5,8 @@
 # as one sweep (a parent run, four children):
 #   python -m gfpas +experiment=four_case -m
 defaults:
-  - override /task: adapt
+  - parts/adapt_design
 
-# The population's episodes split across both cores (the same rewards and counts as serial,
-# tested in tests/test_backends.py).
-evaluation:
-  backend: process
-  workers: 2
-# The study's design at this preset (conf/preset/*.yaml, adapt_*): at standard the output
-# layer alone, 16 pairs a step (docs/adaptation.md, "The four-case study on the output layer").
-task:
-  last_layers: ${preset.adapt_last_layers}
-  action_change_pct: ${preset.adapt_action_change_pct}
-optimizer:
-  population: ${preset.adapt_population}
-  a: ${preset.adapt_step_size}
 tracking:
   experiment: four_case
   description: >-
