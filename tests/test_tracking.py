@@ -57,6 +57,19 @@ def test_single_run_logs_params_metrics_config_and_commit(make_cfg, store, tmp_p
     assert experiment.tags["mlflow.note.content"] == TASK_DESCRIPTIONS["es_bench"]
 
 
+def test_a_runs_identity_holds_the_preset_by_its_name_and_the_values_the_run_reads(make_cfg):
+    smoke = config_hash(make_cfg("preset=smoke"))
+    # task=es_bench reads the preset's es_* fields, not its adaptation design.
+    assert config_hash(make_cfg("preset=smoke", "preset.adapt_population=64")) == smoke
+    assert config_hash(make_cfg("preset=smoke", "preset.es_iterations=7")) != smoke
+    assert config_hash(make_cfg("preset=smoke", "preset.name=renamed")) != smoke
+    # A task that reads the field through an experiment's interpolation sees it changed.
+    four_case = ["+experiment=four_case", "task=adapt", "preset=smoke"]
+    assert config_hash(make_cfg(*four_case, "preset.adapt_population=64")) != config_hash(
+        make_cfg(*four_case)
+    )
+
+
 def test_a_study_describes_its_experiment_and_an_edit_in_the_ui_is_kept(make_cfg, store):
     described = "Paper Table 9: a study made up for this test."
     study = ["preset=smoke", "tracking.experiment=study"]

@@ -45,8 +45,15 @@ def resolved_container(cfg: DictConfig) -> dict[str, Any]:
 
 def config_hash(cfg: DictConfig, exclude: Iterable[str] = NON_IDENTITY_KEYS) -> str:
     """A stable digest of what a run computes: its resolved config minus where/how it runs,
-    plus the frame's format (set in code, not config, and what every policy sees)."""
+    plus the frame's format (set in code, not config, and what every policy sees).
+
+    Of the preset only its name counts: its other fields reach a run only through the task's,
+    model's and optimizer's fields that interpolate them (conf/preset/*.yaml), which the
+    digest holds resolved, so a field added to a preset does not change the identity of runs
+    that never read it. The name stays, because the report finds a preset's runs by it."""
     tree = {**resolved_container(cfg), "frame_format": frame_format()}
+    if isinstance(tree.get("preset"), dict):
+        tree["preset"] = {"name": tree["preset"].get("name")}
     for dotted in exclude:
         *parents, leaf = dotted.split(".")
         node = tree
