@@ -479,6 +479,54 @@ def test_a_margin_keeps_only_a_step_that_gains_at_least_the_margin(tmp_path, com
     assert first_drive_after_a_step(gain * 1.1) == (pytest.approx(gain), True)
 
 
+class UnevenFreshBackend(SplitBackend):
+    """SplitBackend whose fresh episodes gain unevenly: the first of each pair 3 × `fresh_gain`
+    × |θ|₁, the second −1 ×, so the paired differences have a mean of `fresh_gain` × |θ|₁ and
+    a standard error twice that (two episodes)."""
+
+    def evaluate_chunks(self, center, population, jobs):
+        driven = super().evaluate_chunks(center, population, jobs)
+        seeds = [job.seed for member in jobs for job in member]
+        if population is not None or set(seeds) <= self.fixed_seeds:
+            return driven
+        size = float(np.abs(center).sum())
+        weights = [3.0, -1.0]
+        return [
+            [episode(50 + weights[i % 2] * self.gains[1] * size)] for i in range(len(driven))
+        ]
+
+
+def test_an_error_margin_keeps_a_step_by_its_gain_against_the_paired_differences_spread(
+    tmp_path,
+):
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+
+    def first_drive_after_a_step(errors, fresh_gain=100.0):
+        guard = SafeguardConfig(compare="paired", errors=errors)
+        plan = AdaptPlan(("target",), 1, 2, 1, ConvergenceConfig(), True, guard)
+        records = []
+        adapt(
+            optimizer,
+            5,
+            UnevenFreshBackend(fixed_gain=100.0, fresh_gain=fresh_gain),
+            plan,
+            0,
+            Checkpointer(tmp_path / f"{errors}-{fresh_gain}"),
+            observe=records.append,
+        )
+        return [r for r in records if isinstance(r, CentreDriven)][-1]
+
+    after = first_drive_after_a_step(0.4)
+    # Differences 3g and −g: mean g, standard deviation 2√2·g, standard error 2g.
+    assert after.paired_margin_pct > 0
+    assert after.paired_error_pct == pytest.approx(2 * after.paired_margin_pct)
+    assert not after.undone  # g ≥ 0.4 × 2g
+    assert first_drive_after_a_step(0.6).undone  # g < 0.6 × 2g
+    # A step that gains nothing on the fresh episodes is no evidence of a gain: taken back.
+    assert first_drive_after_a_step(0.0001, fresh_gain=0.0).undone
+    assert not first_drive_after_a_step(0.0, fresh_gain=0.0).undone  # the plain safeguard
+
+
 def test_a_step_the_paired_safeguard_takes_back_does_not_converge(tmp_path):
     optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
     # Each step drives the fixed episodes far above the convergence level, and fresh ones worse.
@@ -528,6 +576,12 @@ def test_a_bad_safeguard_value_names_the_key():
         SafeguardConfig(margin=-1)
     with pytest.raises(ValueError, match=r"task\.safeguard\.margin=3 with tolerance=1 .*one of"):
         SafeguardConfig(margin=3, tolerance=1)
+    with pytest.raises(ValueError, match=r"task\.safeguard\.errors=-1"):
+        SafeguardConfig(errors=-1)
+    with pytest.raises(ValueError, match=r"task\.safeguard\.errors=1 with tolerance=2"):
+        SafeguardConfig(errors=1, tolerance=2)
+    with pytest.raises(ValueError, match=r"task\.safeguard\.errors=1 with compare='fixed'"):
+        SafeguardConfig(errors=1, compare="fixed")
     with pytest.raises(ValueError, match=r"task\.safeguard\.grow=0\.5 .*>= 1"):
         SafeguardConfig(grow=0.5)
     with pytest.raises(ValueError, match=r"task\.safeguard\.compare='best' .*'fixed', 'paired'"):

@@ -42,6 +42,11 @@ safeguard:
   # directions. Measured at quick over 3 seeds (docs/adaptation.md); 0 and 0.5: the plain
   # safeguard of the quick report before adccbb6.
   margin: 3.0
+  # > 0 (compare=paired): the step must also gain more than this many standard errors of the
+  # episode-by-episode differences, and more than 0. margin=0 errors=1 is a bar that shrinks
+  # where the two centres drive most episodes alike, as near convergence (docs/adaptation.md,
+  # "A margin in standard errors"); measured on one run, so not the default.
+  errors: 0.0
   shrink: 1.0
   # After a step kept: step size × grow, up to the schedule's (1: it only shrinks).
   grow: 1.0

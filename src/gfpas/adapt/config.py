@@ -71,6 +71,7 @@ class SafeguardConfig:
     enabled: bool = True
     tolerance: float = 0.0
     margin: float = 0.0
+    errors: float = 0.0
     shrink: float = 0.5
     grow: float = 1.0
     compare: Comparison = Comparison.paired
@@ -82,6 +83,13 @@ class SafeguardConfig:
             )
         if self.margin < 0:
             raise ValueError(f"task.safeguard.margin={self.margin!r} is not allowed: must be >= 0")
+        if self.errors < 0:
+            raise ValueError(f"task.safeguard.errors={self.errors!r} is not allowed: must be >= 0")
+        if self.errors > 0 and self.tolerance > 0:
+            raise ValueError(
+                f"task.safeguard.errors={self.errors!r} with tolerance={self.tolerance!r} is not "
+                "allowed: errors ask for evidence of a gain, tolerance lets a loss stand"
+            )
         if self.margin > 0 and self.tolerance > 0:
             raise ValueError(
                 f"task.safeguard.margin={self.margin!r} with tolerance={self.tolerance!r} is not "
@@ -98,6 +106,11 @@ class SafeguardConfig:
                 f"task.safeguard.compare={self.compare!r} is not allowed: one of "
                 f"{[c.value for c in Comparison]}"
             ) from None
+        if self.errors > 0 and self.compare is not Comparison.paired:
+            raise ValueError(
+                f"task.safeguard.errors={self.errors!r} with compare={self.compare.value!r} is not "
+                "allowed: standard errors need the paired episodes (compare=paired)"
+            )
 
 
 class Perturbation(str, Enum):

@@ -82,7 +82,8 @@ class CentreDriven:
     `undone` when it took the step back to the centre kept before, whose reward % is
     `kept_reward_pct` (the driven one's when kept), and the step scale from here on. With the
     paired safeguard, `paired_margin_pct` is the centre's reward % minus the kept centre's on
-    this iteration's fresh episodes (NaN where nothing was compared)."""
+    this iteration's fresh episodes, and `paired_error_pct` that mean difference's standard
+    error over the episodes (both NaN where nothing was compared)."""
 
     iteration: int
     reward_pct: float
@@ -91,6 +92,7 @@ class CentreDriven:
     step_scale: float
     lifetime: Lifetime
     paired_margin_pct: float = float("nan")
+    paired_error_pct: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -199,6 +201,7 @@ class _AdaptHooks(es_loop.Hooks):
         # The reward % of each fixed episode of the centre driven last.
         self.centre_episode_rewards: list[float] = []
         self.paired_margin = float("nan")
+        self.paired_error = float("nan")
         self.kept: dict[str, np.ndarray] = {}
 
     def restore(self, state: ESState) -> None:
@@ -250,6 +253,7 @@ class _AdaptHooks(es_loop.Hooks):
                 state.step_scale,
                 lifetime,
                 self.paired_margin,
+                self.paired_error,
             )
         )
         return state, self.plan.stop_at_convergence and lifetime.at_convergence is not None
@@ -259,7 +263,7 @@ class _AdaptHooks(es_loop.Hooks):
         a shorter step) when it drove worse by more than the tolerance (`_worse`)."""
         guard, lifetime = self.plan.safeguard, self.lifetime
         kept = lifetime.kept_rewards
-        self.paired_margin = float("nan")
+        self.paired_margin = self.paired_error = float("nan")
         if guard.enabled and kept and self._worse(state):
             lifetime.undone_steps += 1
             kept.append(kept[-1])
@@ -295,11 +299,15 @@ class _AdaptHooks(es_loop.Hooks):
         """What the safeguard compared the centre just driven with, and how it drove."""
         if self.plan.safeguard.compare is Comparison.fixed:
             return f"best kept {max(self.lifetime.kept_rewards):.1f} %"
-        return f"{self.paired_margin:+.1f} points against the kept one on fresh episodes"
+        return (
+            f"{self.paired_margin:+.1f} ± {self.paired_error:.1f} points against the kept one "
+            "on fresh episodes"
+        )
 
     def _worse(self, state: ESState) -> bool:
         """fixed: below the best kept on the fixed episodes. paired: below the centre kept
-        last, both driving this iteration's fresh episodes (counted in the lifetime)."""
+        last, both driving this iteration's fresh episodes (counted in the lifetime), by the
+        margin (or tolerance) plus `errors` standard errors of the paired differences."""
         guard = self.plan.safeguard
         # What the centre must drive better than its comparison by to be kept (negative: how
         # much worse it may drive).
@@ -308,10 +316,18 @@ class _AdaptHooks(es_loop.Hooks):
             return self.centre_reward < max(self.lifetime.kept_rewards) + threshold
         plan = self.plan
         jobs = paired_jobs(self.seed, state.iteration, plan.reward_on, plan.centre_episodes)
-        self.paired_margin = float(
-            np.mean(self._drive(state.theta, jobs)) - np.mean(self._drive(self.kept["theta"], jobs))
+        differences = np.subtract(
+            self._drive(state.theta, jobs), self._drive(self.kept["theta"], jobs)
         )
-        return self.paired_margin < threshold
+        self.paired_margin = float(np.mean(differences))
+        self.paired_error = (
+            float(np.std(differences, ddof=1) / np.sqrt(len(differences)))
+            if len(differences) > 1
+            else 0.0
+        )
+        if guard.errors > 0 and self.paired_margin <= 0:
+            return True  # no gain at all: no number of errors makes it evidence of one
+        return self.paired_margin < threshold + guard.errors * self.paired_error
 
     def after_step(self, state, info, evaluated, previous) -> bool:
         first = len(self.lifetime.episode_rewards)

@@ -284,6 +284,7 @@ def log_adapt_record(record: AdaptRecord) -> None:
         paired = {}
         if not np.isnan(record.paired_margin_pct):
             paired["adapt/paired_margin_pct"] = record.paired_margin_pct
+            paired["adapt/paired_error_pct"] = record.paired_error_pct
         log_metrics(
             {
                 "adapt/centre_reward_pct": record.reward_pct,

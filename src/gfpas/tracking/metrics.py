@@ -119,8 +119,11 @@ METRICS: dict[str, str] = {
     "adapt/undone_steps": "Steps the safeguard has taken back so far (task.safeguard).",
     "adapt/paired_margin_pct": "With task.safeguard.compare=paired: the centre's reward % "
     "minus the centre kept before it, both on this iteration's fresh episodes; the step is "
-    "taken back when it is below −task.safeguard.tolerance (not logged at step 0, nor with "
+    "taken back when it is below task.safeguard.margin − task.safeguard.tolerance + "
+    "task.safeguard.errors × adapt/paired_error_pct (not logged at step 0, nor with "
     "compare=fixed or the safeguard off).",
+    "adapt/paired_error_pct": "The standard error of adapt/paired_margin_pct: the standard "
+    "deviation of the episode-by-episode differences over the square root of their number.",
     "adapt/step_scale": "The factor on the step size from this iteration on (1 until the "
     "safeguard takes a step back; × task.safeguard.shrink each time it does, × "
     "task.safeguard.grow after a step kept, never above 1).",
