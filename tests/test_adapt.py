@@ -491,9 +491,7 @@ class UnevenFreshBackend(SplitBackend):
             return driven
         size = float(np.abs(center).sum())
         weights = [3.0, -1.0]
-        return [
-            [episode(50 + weights[i % 2] * self.gains[1] * size)] for i in range(len(driven))
-        ]
+        return [[episode(50 + weights[i % 2] * self.gains[1] * size)] for i in range(len(driven))]
 
 
 def test_an_error_margin_keeps_a_step_by_its_gain_against_the_paired_differences_spread(
@@ -525,6 +523,37 @@ def test_an_error_margin_keeps_a_step_by_its_gain_against_the_paired_differences
     # A step that gains nothing on the fresh episodes is no evidence of a gain: taken back.
     assert first_drive_after_a_step(0.0001, fresh_gain=0.0).undone
     assert not first_drive_after_a_step(0.0, fresh_gain=0.0).undone  # the plain safeguard
+
+
+def test_a_gain_in_one_fresh_episode_alone_is_not_over_one_standard_error(tmp_path):
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+
+    class OneEpisodeBetter(SplitBackend):
+        # Of 7 fresh episodes only the first drives better after a step.
+        def evaluate_chunks(self, center, population, jobs):
+            driven = super().evaluate_chunks(center, population, jobs)
+            seeds = [job.seed for member in jobs for job in member]
+            if population is not None or set(seeds) <= self.fixed_seeds:
+                return driven
+            size = float(np.abs(center).sum())
+            return [[episode(50 + (i == 0) * 100 * size)] for i in range(len(driven))]
+
+    guard = SafeguardConfig(compare="paired", errors=1.0)
+    plan = AdaptPlan(("target",), 1, 7, 1, ConvergenceConfig(), True, guard)
+    records = []
+    adapt(
+        optimizer,
+        5,
+        OneEpisodeBetter(fixed_gain=100.0, fresh_gain=0.0),
+        plan,
+        0,
+        Checkpointer(tmp_path / "one"),
+        observe=records.append,
+    )
+    after = [r for r in records if isinstance(r, CentreDriven)][-1]
+    assert after.paired_margin_pct > 0
+    assert after.paired_error_pct == pytest.approx(after.paired_margin_pct)
+    assert after.undone
 
 
 def test_a_step_the_paired_safeguard_takes_back_does_not_converge(tmp_path):

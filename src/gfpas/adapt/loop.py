@@ -325,9 +325,14 @@ class _AdaptHooks(es_loop.Hooks):
             if len(differences) > 1
             else 0.0
         )
-        if guard.errors > 0 and self.paired_margin <= 0:
-            return True  # no gain at all: no number of errors makes it evidence of one
-        return self.paired_margin < threshold + guard.errors * self.paired_error
+        bar = threshold + guard.errors * self.paired_error
+        if guard.errors > 0:
+            # A gain in one episode alone is exactly one standard error (d/n against
+            # d/√n/√n): at the bar, not over it, whichever way the floats round.
+            return self.paired_margin <= 0 or not (
+                self.paired_margin > bar and not np.isclose(self.paired_margin, bar)
+            )
+        return self.paired_margin < bar
 
     def after_step(self, state, info, evaluated, previous) -> bool:
         first = len(self.lifetime.episode_rewards)
