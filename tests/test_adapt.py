@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import itertools
 import json
 import logging
 import pickle
@@ -449,25 +450,28 @@ def test_the_paired_safeguard_judges_a_step_on_fresh_episodes_not_the_fixed_ones
     assert life.undone_steps == 0 and all(r.paired_margin_pct > 0 for r in drives[1:])
 
 
+_RUNS = itertools.count()
+
+
+def centre_drives_around_one_step(tmp_path, guard, backend, centre_episodes=2):
+    """The centre's drives at the start and after one SGD step, under `guard`."""
+    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
+    plan = AdaptPlan(("target",), 1, centre_episodes, 1, ConvergenceConfig(), True, guard)
+    records = []
+    # A directory of its own: a checkpoint left by an earlier call would be resumed.
+    directory = tmp_path / f"run{next(_RUNS)}"
+    adapt(optimizer, 5, backend, plan, 0, Checkpointer(directory), observe=records.append)
+    start, after = [r for r in records if isinstance(r, CentreDriven)]
+    return start, after
+
+
 @pytest.mark.parametrize("compare", ["paired", "fixed"])
 def test_a_margin_keeps_only_a_step_that_gains_at_least_the_margin(tmp_path, compare):
-    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
-
     def first_drive_after_a_step(margin):
         # Every step drives better, on fixed and on fresh episodes alike.
         guard = SafeguardConfig(compare=compare, margin=margin)
-        plan = AdaptPlan(("target",), 1, 2, 1, ConvergenceConfig(), True, guard)
-        records = []
-        adapt(
-            optimizer,
-            5,
-            SplitBackend(fixed_gain=100.0, fresh_gain=100.0),
-            plan,
-            0,
-            Checkpointer(tmp_path / f"{margin}"),
-            observe=records.append,
-        )
-        start, after = [r for r in records if isinstance(r, CentreDriven)]
+        backend = SplitBackend(fixed_gain=100.0, fresh_gain=100.0)
+        start, after = centre_drives_around_one_step(tmp_path, guard, backend)
         gain = (
             after.paired_margin_pct if compare == "paired" else after.reward_pct - start.reward_pct
         )
@@ -479,10 +483,14 @@ def test_a_margin_keeps_only_a_step_that_gains_at_least_the_margin(tmp_path, com
     assert first_drive_after_a_step(gain * 1.1) == (pytest.approx(gain), True)
 
 
-class UnevenFreshBackend(SplitBackend):
-    """SplitBackend whose fresh episodes gain unevenly: the first of each pair 3 × `fresh_gain`
-    × |θ|₁, the second −1 ×, so the paired differences have a mean of `fresh_gain` × |θ|₁ and
-    a standard error twice that (two episodes)."""
+class WeightedFreshBackend(SplitBackend):
+    """SplitBackend whose i-th fresh episode scores 50 + weights[i % len(weights)] ×
+    `fresh_gain` × |θ|₁: the paired differences' spread is set by the weights."""
+
+    def __init__(self, weights, centre_episodes, fixed_gain=100.0, fresh_gain=100.0):
+        super().__init__(fixed_gain, fresh_gain)
+        self.weights = weights
+        self.fixed_seeds = {job.seed for job in centre_jobs(0, ("target",), centre_episodes)}
 
     def evaluate_chunks(self, center, population, jobs):
         driven = super().evaluate_chunks(center, population, jobs)
@@ -490,32 +498,22 @@ class UnevenFreshBackend(SplitBackend):
         if population is not None or set(seeds) <= self.fixed_seeds:
             return driven
         size = float(np.abs(center).sum())
-        weights = [3.0, -1.0]
-        return [[episode(50 + weights[i % 2] * self.gains[1] * size)] for i in range(len(driven))]
+        gain = self.gains[1] * size
+        return [
+            [episode(50 + self.weights[i % len(self.weights)] * gain)] for i in range(len(seeds))
+        ]
 
 
 def test_an_error_margin_keeps_a_step_by_its_gain_against_the_paired_differences_spread(
     tmp_path,
 ):
-    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
-
     def first_drive_after_a_step(errors, fresh_gain=100.0):
+        # Fresh differences 3g and −g: mean g, standard deviation 2√2·g, standard error 2g.
+        backend = WeightedFreshBackend([3.0, -1.0], 2, fresh_gain=fresh_gain)
         guard = SafeguardConfig(compare="paired", errors=errors)
-        plan = AdaptPlan(("target",), 1, 2, 1, ConvergenceConfig(), True, guard)
-        records = []
-        adapt(
-            optimizer,
-            5,
-            UnevenFreshBackend(fixed_gain=100.0, fresh_gain=fresh_gain),
-            plan,
-            0,
-            Checkpointer(tmp_path / f"{errors}-{fresh_gain}"),
-            observe=records.append,
-        )
-        return [r for r in records if isinstance(r, CentreDriven)][-1]
+        return centre_drives_around_one_step(tmp_path, guard, backend)[1]
 
     after = first_drive_after_a_step(0.4)
-    # Differences 3g and −g: mean g, standard deviation 2√2·g, standard error 2g.
     assert after.paired_margin_pct > 0
     assert after.paired_error_pct == pytest.approx(2 * after.paired_margin_pct)
     assert not after.undone  # g ≥ 0.4 × 2g
@@ -526,31 +524,10 @@ def test_an_error_margin_keeps_a_step_by_its_gain_against_the_paired_differences
 
 
 def test_a_gain_in_one_fresh_episode_alone_is_not_over_one_standard_error(tmp_path):
-    optimizer = GradientFreeOptimizer(OptimizerConfig(population=2, step="sgd", a=0.01))
-
-    class OneEpisodeBetter(SplitBackend):
-        # Of 7 fresh episodes only the first drives better after a step.
-        def evaluate_chunks(self, center, population, jobs):
-            driven = super().evaluate_chunks(center, population, jobs)
-            seeds = [job.seed for member in jobs for job in member]
-            if population is not None or set(seeds) <= self.fixed_seeds:
-                return driven
-            size = float(np.abs(center).sum())
-            return [[episode(50 + (i == 0) * 100 * size)] for i in range(len(driven))]
-
+    # Of 7 fresh episodes only the first drives better after a step.
+    backend = WeightedFreshBackend([1.0, 0, 0, 0, 0, 0, 0], 7)
     guard = SafeguardConfig(compare="paired", errors=1.0)
-    plan = AdaptPlan(("target",), 1, 7, 1, ConvergenceConfig(), True, guard)
-    records = []
-    adapt(
-        optimizer,
-        5,
-        OneEpisodeBetter(fixed_gain=100.0, fresh_gain=0.0),
-        plan,
-        0,
-        Checkpointer(tmp_path / "one"),
-        observe=records.append,
-    )
-    after = [r for r in records if isinstance(r, CentreDriven)][-1]
+    after = centre_drives_around_one_step(tmp_path, guard, backend, centre_episodes=7)[1]
     assert after.paired_margin_pct > 0
     assert after.paired_error_pct == pytest.approx(after.paired_margin_pct)
     assert after.undone
