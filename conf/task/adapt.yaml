@@ -45,9 +45,9 @@ safeguard:
   # > 0 (compare=paired): the step must also gain more than this many standard errors of the
   # episode-by-episode differences, and more than 0. margin=0 errors=1 is a bar that shrinks
   # where the two centres drive most episodes alike, as near convergence (docs/adaptation.md,
-  # "A margin in standard errors"); measured on one seed of each demonstration case at
-  # standard (bojarski converged at 31 iterations instead of 49, large converged under
-  # neither), too few to make it the default.
+  # "A margin in standard errors"); measured at standard on bojarski's seeds 0 and 1 and
+  # large's seed 0 (bojarski converged at 31 instead of 49, then at 40 instead of 36; large
+  # under neither): not better on that evidence, so not the default.
   errors: 0.0
   shrink: 1.0
   # After a step kept: step size × grow, up to the schedule's (1: it only shrinks).
