@@ -64,7 +64,7 @@ def test_a_runs_identity_holds_the_preset_by_its_name_and_the_values_the_run_rea
     assert config_hash(make_cfg("preset=smoke", "preset.es_iterations=7")) != smoke
     assert config_hash(make_cfg("preset=smoke", "preset.name=renamed")) != smoke
     # A task that reads the field through an experiment's interpolation sees it changed.
-    four_case = ["+experiment=four_case", "task=adapt", "preset=smoke"]
+    four_case = ["+experiment=four_case", "preset=smoke"]
     assert config_hash(make_cfg(*four_case, "preset.adapt_population=64")) != config_hash(
         make_cfg(*four_case)
     )

@@ -329,9 +329,8 @@ class _AdaptHooks(es_loop.Hooks):
         if guard.errors > 0:
             # A gain in one episode alone is exactly one standard error (d/n against
             # d/√n/√n): at the bar, not over it, whichever way the floats round.
-            return self.paired_margin <= 0 or not (
-                self.paired_margin > bar and not np.isclose(self.paired_margin, bar)
-            )
+            # The bar is >= 0 here (margin >= 0, no tolerance), so no gain is never over it.
+            return self.paired_margin <= bar or bool(np.isclose(self.paired_margin, bar))
         return self.paired_margin < bar
 
     def after_step(self, state, info, evaluated, previous) -> bool:

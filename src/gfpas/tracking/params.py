@@ -52,8 +52,7 @@ def config_hash(cfg: DictConfig, exclude: Iterable[str] = NON_IDENTITY_KEYS) -> 
     digest holds resolved, so a field added to a preset does not change the identity of runs
     that never read it. The name stays, because the report finds a preset's runs by it."""
     tree = {**resolved_container(cfg), "frame_format": frame_format()}
-    if isinstance(tree.get("preset"), dict):
-        tree["preset"] = {"name": tree["preset"].get("name")}
+    tree["preset"] = {"name": tree["preset"]["name"]}
     for dotted in exclude:
         *parents, leaf = dotted.split(".")
         node = tree
