@@ -109,8 +109,10 @@ def test_presets_scale_the_task(make_cfg):
     assert smoke.task.dim < quick.task.dim
 
 
-def test_standard_is_quick_with_more_demonstrations_and_the_measured_adaptation(make_cfg):
-    quick, standard = make_cfg("preset=quick").preset, make_cfg("preset=standard").preset
+def test_standard_is_quick_with_more_noisier_demonstrations_and_the_measured_adaptation(make_cfg):
+    quick_cfg = make_cfg("preset=quick", "task=bc")
+    standard_cfg = make_cfg("preset=standard", "task=bc")
+    quick, standard = quick_cfg.preset, standard_cfg.preset
     changed = {key for key in quick if quick[key] != standard[key]}
     adaptation = {
         "adapt_centre_episodes",
@@ -120,8 +122,10 @@ def test_standard_is_quick_with_more_demonstrations_and_the_measured_adaptation(
         "adapt_population",
         "adapt_step_size",
     }
-    assert changed == {"name", "collect_train_episodes", *adaptation}
+    assert changed == {"name", "collect_train_episodes", "collect_steering_std", *adaptation}
     assert standard.collect_train_episodes == 2 * quick.collect_train_episodes
+    # The demonstrations' noise is the preset's: twice quick's at standard.
+    assert standard_cfg.task.data.noise.steering_std == 2 * quick_cfg.task.data.noise.steering_std
     assert standard.adapt_centre_episodes > quick.adapt_centre_episodes
 
 

@@ -10,6 +10,7 @@ collect_train_episodes: 1300
 collect_val_episodes: 110
 collect_test_episodes: 110
 collect_episode_s: 300.0
+collect_steering_std: 0.1
 expert_eval_episodes: 500
 bc_epochs: 20
 evaluate_episodes: 200

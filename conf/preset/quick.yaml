@@ -10,6 +10,7 @@ collect_train_episodes: 80
 collect_val_episodes: 8
 collect_test_episodes: 12
 collect_episode_s: 40.0
+collect_steering_std: 0.1
 expert_eval_episodes: 50
 bc_epochs: 6
 evaluate_episodes: 50

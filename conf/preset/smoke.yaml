@@ -10,6 +10,7 @@ collect_train_episodes: 2
 collect_val_episodes: 1
 collect_test_episodes: 1
 collect_episode_s: 4.0
+collect_steering_std: 0.1
 expert_eval_episodes: 4
 bc_epochs: 2
 evaluate_episodes: 2

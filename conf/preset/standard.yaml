@@ -7,13 +7,17 @@
 # starting policy's actions by 3.4 % of their range, 16 antithetic pairs a step at three times
 # the step size (docs/adaptation.md, "The four-case study on the output layer"), for 50
 # iterations (bojarski's case (2) converged at iteration 49 at seed 0 and 36 at seed 1; at 30
-# it had not: docs/adaptation.md, "The same bojarski given 50 iterations").
+# it had not: docs/adaptation.md, "The same bojarski given 50 iterations"). Its
+# demonstrations inject twice quick's steering noise (σ 0.2): bojarski and small at seeds 0
+# and 1 drove 94-98 % of their 50 source episodes crash-free, against 86-96 % at 0.1
+# (docs/models.md, "Twice the steering noise").
 defaults:
   - quick
   - _self_
 
 name: standard
 collect_train_episodes: 160
+collect_steering_std: 0.2
 adapt_centre_episodes: 20
 adapt_iterations: 50
 adapt_last_layers: 1

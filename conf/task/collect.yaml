@@ -13,3 +13,7 @@ episode_s: ${preset.collect_episode_s}
 episodes_per_shard: 4
 workers: 2
 grid_samples: 4
+# Noise injected into the executed action of train/val episodes (the labels stay the expert's
+# clean action); the rest of task.noise keeps its defaults (docs/driving.md).
+noise:
+  steering_std: ${preset.collect_steering_std}

@@ -112,6 +112,9 @@ class PresetConfig:
     collect_val_episodes: int = MISSING
     collect_test_episodes: int = MISSING
     collect_episode_s: float = MISSING
+    # The steering noise injected while demonstrating (task.data.noise.steering_std of the
+    # tasks that read demonstrations; docs/driving.md, "Noise injection").
+    collect_steering_std: float = MISSING
     expert_eval_episodes: int = MISSING
     bc_epochs: int = MISSING
     bc_eval_episodes: int = MISSING
