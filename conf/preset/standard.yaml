@@ -9,8 +9,8 @@
 # iterations (bojarski's case (2) converged at iteration 49 at seed 0 and 36 at seed 1; at 30
 # it had not: docs/adaptation.md, "The same bojarski given 50 iterations"). Its
 # demonstrations inject twice quick's steering noise (σ 0.2): bojarski and small at seeds 0
-# and 1 drove 94-98 % of their 50 source episodes crash-free, against 86-96 % at 0.1
-# (docs/models.md, "Twice the steering noise").
+# and 1 and large at seed 0 drove 94-100 % of their 50 source episodes crash-free, against
+# 86-96 % at 0.1 (docs/models.md, "Twice the steering noise").
 defaults:
   - quick
   - _self_
